@@ -1,0 +1,9 @@
+"""Subcommands added by later scenes (the weir); `register` adds them to the parser."""
+
+
+def register(sub):
+    try:
+        from .scenes.weir import register_cli
+    except ImportError:
+        return
+    register_cli(sub)

@@ -1,0 +1,94 @@
+"""Gauges: probes that record while a run goes.
+
+A gauge has ``record(t, state)``, called once at t = 0 and after every step, and
+``series()``, the recorded values as arrays keyed by name (prefixed by the gauge's
+name).  Gauges keep their own small buffers; the engine never looks inside them.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .scene import FLUID, GHOST, WALL, DUMMY
+
+
+class FrontGauge:
+    """Surge front: distance from the wall face to the leading edge of the water.
+
+    The leading edge is the foremost fluid particle's centre plus l0/2.
+    """
+
+    def __init__(self, face_x: float, l0: float, name: str = "front"):
+        self.face_x, self.l0, self.name = face_x, l0, name
+        self._v = []
+
+    def record(self, t, state):
+        fluid = state.kind == FLUID
+        x = state.pos[fluid, 0]
+        self._v.append(float(x.max()) + 0.5 * self.l0 - self.face_x if len(x) else 0.0)
+
+    def series(self):
+        return {self.name: np.asarray(self._v)}
+
+
+class PressureProbe:
+    """Mean pressure of the fluid particles within ``radius`` of ``point`` [Pa].
+
+    Also records how many particles were averaged (0 means no water there; the
+    pressure is then recorded as 0) and their mean height.
+    """
+
+    def __init__(self, point, radius: float, name: str = "probe"):
+        self.point = np.asarray(point, dtype=float)
+        self.radius, self.name = radius, name
+        self._p, self._n, self._y = [], [], []
+
+    def record(self, t, state):
+        fluid = state.kind == FLUID
+        d = state.pos[fluid] - self.point
+        near = (d[:, 0] ** 2 + d[:, 1] ** 2) < self.radius ** 2
+        k = int(near.sum())
+        self._n.append(k)
+        self._p.append(float(state.p[fluid][near].mean()) if k else 0.0)
+        self._y.append(float(state.pos[fluid][near, 1].mean()) if k else float(self.point[1]))
+
+    def series(self):
+        return {f"{self.name}_p": np.asarray(self._p), f"{self.name}_n": np.asarray(self._n),
+                f"{self.name}_y": np.asarray(self._y)}
+
+
+class Totals:
+    """Particle counts by kind, kinetic and potential energy per unit width [J/m].
+
+    Particle mass per unit width is rho l0^2; potential energy is measured against the
+    direction of gravity (zero at the origin of the scene coordinates).
+    """
+
+    def __init__(self, l0: float, rho: float, gravity, name: str = "totals"):
+        self.m = rho * l0 * l0
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.name = name
+        self._rows = []
+
+    def record(self, t, state):
+        fluid = state.kind == FLUID
+        v = state.vel[fluid]
+        ke = 0.5 * self.m * float(np.sum(v * v))
+        pe = -self.m * float(np.sum(state.pos[fluid] @ self.gravity))
+        self._rows.append((int(fluid.sum()), int(np.sum(state.kind == GHOST)), ke, pe))
+
+    def series(self):
+        a = np.asarray(self._rows, dtype=float).reshape(-1, 4)
+        return {"n_fluid": a[:, 0].astype(np.int64), "n_ghost": a[:, 1].astype(np.int64),
+                "kinetic_energy": a[:, 2], "potential_energy": a[:, 3]}
+
+
+def default_gauges(scene):
+    """The gauges a scene asks for through its ``info``: front, pressure probe, totals."""
+    p = scene.params
+    gravity = np.asarray(scene.gravity_dir) * p.g
+    gauges = [Totals(p.l0, p.rho, gravity)]
+    if "wall_face_x" in scene.info and scene.name.startswith("dam-break"):
+        gauges.append(FrontGauge(scene.info["wall_face_x"], p.l0))
+    if "probe_point" in scene.info:
+        gauges.append(PressureProbe(scene.info["probe_point"], scene.info["probe_radius"]))
+    return gauges

@@ -1,0 +1,178 @@
+"""Run parameters of the MPS engine: one frozen dataclass, every default documented.
+
+Each field carries, in its metadata, a one-line description (``doc``), where the default
+comes from (``source``) and the allowed range (``range``, closed unless a bound is marked
+open).  The README's parameter table and the dashboard's limits are generated from this
+metadata (`parameter_table`), so there is one place that says what a parameter means.
+
+All quantities are SI: metres, seconds, kilograms, pascals.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, asdict, replace
+
+TEXTBOOK = ("Koshizuka, Shibata, Murotani, Introduction to Particle Methods (Maruzen 2014), "
+            "sample program")
+PAPER = "the seed paper, Section 3"
+
+
+def _p(default, doc, source, lo=None, hi=None, lo_open=False, hi_open=False, choices=None):
+    return field(default=default, metadata=dict(doc=doc, source=source, lo=lo, hi=hi,
+                                                lo_open=lo_open, hi_open=hi_open,
+                                                choices=choices))
+
+
+@dataclass(frozen=True)
+class Params:
+    """Numerical and physical parameters of one run (SI units).
+
+    The defaults are the textbook program's, which the paper's code was based on; see each
+    field's ``metadata['source']``.  Construct with keywords; invalid values raise
+    ``ValueError`` naming the parameter and its allowed range.
+    """
+
+    l0: float = _p(0.025, "particle size (initial lattice spacing) [m]", TEXTBOOK,
+                   0.0, 1.0, lo_open=True)
+    dt: float = _p(0.001, "time step; the maximum time step when adaptive_dt is on [s]",
+                   TEXTBOOK + "; the paper uses the same", 0.0, 0.1, lo_open=True)
+    nu: float = _p(1.0e-6, "kinematic viscosity [m^2/s]", PAPER + " (clear water)", 0.0, 1.0)
+    rho: float = _p(1000.0, "fluid density [kg/m^3]", TEXTBOOK, 0.0, 1.0e5, lo_open=True)
+    g: float = _p(9.81, "magnitude of gravity [m/s^2]; the scene gives its direction",
+                  TEXTBOOK, 0.0, 100.0)
+    re_n_ratio: float = _p(2.1, "influence radius of number density and gradient, in l0",
+                           PAPER + " / " + TEXTBOOK, 1.0, 5.0, lo_open=True)
+    re_lap_ratio: float = _p(3.1, "influence radius of the Laplacian, in l0",
+                             PAPER + " / " + TEXTBOOK, 1.0, 5.0, lo_open=True)
+    beta: float = _p(0.97, "free-surface threshold: n* < beta n0 is free surface", TEXTBOOK,
+                     0.0, 1.0, lo_open=True, hi_open=True)
+    collision_ratio: float = _p(0.5, "collision distance, in l0", TEXTBOOK, 0.0, 1.0)
+    restitution: float = _p(0.2, "coefficient of restitution of the collision model", TEXTBOOK,
+                            0.0, 1.0)
+    gamma: float = _p(0.2, "relaxation of the PPE source term (1.0 is Eq. (8) as printed)",
+                      TEXTBOOK, 0.0, 1.0, lo_open=True)
+    compressibility: float = _p(0.45e-9, "artificial compressibility; adds c/dt^2 to the "
+                                "PPE diagonal [1/Pa]", TEXTBOOK, 0.0, 1.0e-3)
+    source: str = _p("textbook", "PPE source term: 'textbook' = gamma/dt^2 (n*-n0)/n0; "
+                     "'mixed' = Tanaka & Masunaga (2010) density + divergence mix",
+                     TEXTBOOK, choices=("textbook", "mixed"))
+    mixed_weight: float = _p(0.01, "weight of the density term in the 'mixed' source "
+                             "(Tanaka & Masunaga 2010 use about 0.01)",
+                             "Tanaka & Masunaga, J. Comput. Phys. 229 (2010)", 0.0, 1.0)
+    cg_tol: float = _p(1.0e-8, "relative residual at which the pressure CG stops",
+                       "this project (the textbook solves exactly)", 1.0e-14, 1.0e-1)
+    cg_maxiter: int = _p(2000, "iteration cap of the pressure CG; exceeding it is an error",
+                         "this project", 1, 10**7)
+    adaptive_dt: bool = _p(False, "choose dt each step from the Courant limit, under dt",
+                           "this project")
+    courant: float = _p(0.2, "target Courant number max|u| dt / l0 of the adaptive step",
+                        "this project (a common MPS choice)", 0.0, 1.0, lo_open=True)
+    courant_stop: float = _p(1.0, "a step whose Courant number exceeds this stops the run",
+                             "this project: a particle must not move more than l0 a step",
+                             0.0, 10.0, lo_open=True)
+    idle_walls: bool = _p(False, "leave wall and dummy particles with no fluid within "
+                          "re_lap out of every loop until water comes near", "this project")
+    max_particles: int = _p(400_000, "refuse scenes with more particles than this",
+                            "this project (memory guard)", 1, 10**8)
+
+    def __post_init__(self):
+        for f in fields(self):
+            _check(f, getattr(self, f.name))
+
+    # Derived radii ---------------------------------------------------------------
+    @property
+    def re_n(self) -> float:
+        """Influence radius of number density and gradient, Eq. (5) with 2.1 l0 [m]."""
+        return self.re_n_ratio * self.l0
+
+    @property
+    def re_lap(self) -> float:
+        """Influence radius of the Laplacian, Eq. (6) with 3.1 l0 [m]."""
+        return self.re_lap_ratio * self.l0
+
+    @property
+    def collision_distance(self) -> float:
+        return self.collision_ratio * self.l0
+
+    def replace(self, **changes) -> "Params":
+        """A copy with some fields changed (validated again)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; known: "
+                             f"{[f.name for f in fields(self)]}")
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _range_text(md):
+    if md["choices"] is not None:
+        return "one of " + ", ".join(repr(c) for c in md["choices"])
+    lo, hi = md["lo"], md["hi"]
+    if lo is None and hi is None:
+        return "True or False"
+    left = "(" if md["lo_open"] else "["
+    right = ")" if md["hi_open"] else "]"
+    return f"{left}{lo:g}, {hi:g}{right}"
+
+
+def _check(f, value):
+    md = f.metadata
+    name = f.name
+    if md["choices"] is not None:
+        if value not in md["choices"]:
+            raise ValueError(f"{name}={value!r} is not allowed; {name} must be "
+                             f"{_range_text(md)}")
+        return
+    if f.type in ("bool", bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name}={value!r} must be True or False")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}={value!r} must be a number in {_range_text(md)}")
+    if f.type in ("int", int) and int(value) != value:
+        raise ValueError(f"{name}={value!r} must be a whole number in {_range_text(md)}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name}={value!r} must be a finite number in {_range_text(md)}")
+    lo, hi = md["lo"], md["hi"]
+    bad = ((lo is not None and (value < lo or (md["lo_open"] and value == lo))) or
+           (hi is not None and (value > hi or (md["hi_open"] and value == hi))))
+    if bad:
+        raise ValueError(f"{name}={value!r} is out of range; {name} must be in "
+                         f"{_range_text(md)} ({md['doc']})")
+
+
+def check_positive(name: str, value, hi: float | None = None, allow_zero=False) -> float:
+    """Validate a scene dimension or a time: a finite number > 0 (or >= 0), below ``hi``.
+
+    Raises ``ValueError`` naming the parameter and the allowed range.
+    """
+    rng = f"{'[' if allow_zero else '('}0, {hi if hi is not None else 'inf'}]"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}={value!r} must be a number in {rng}")
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero) or \
+            (hi is not None and value > hi):
+        raise ValueError(f"{name}={value!r} is out of range; {name} must be in {rng}")
+    return float(value)
+
+
+def check_range(name: str, value, lo: float, hi: float) -> float:
+    """Validate a finite number in [lo, hi]; ``ValueError`` names the parameter and range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}={value!r} must be a number in [{lo:g}, {hi:g}]")
+    if not math.isfinite(value) or value < lo or value > hi:
+        raise ValueError(f"{name}={value!r} is out of range; {name} must be in "
+                         f"[{lo:g}, {hi:g}]")
+    return float(value)
+
+
+def parameter_table() -> str:
+    """Markdown table of every parameter: name, default, range, meaning, source."""
+    rows = ["| parameter | default | allowed | meaning | source of the default |",
+            "|---|---|---|---|---|"]
+    for f in fields(Params):
+        md = f.metadata
+        rows.append(f"| `{f.name}` | `{f.default!r}` | {_range_text(md)} | {md['doc']} | "
+                    f"{md['source']} |")
+    return "\n".join(rows)

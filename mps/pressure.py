@@ -1,0 +1,188 @@
+"""Eq. (8): the pressure Poisson equation and everything the textbook does around it.
+
+Free-surface detection, the Dirichlet-connectivity check, assembly of the sparse system
+for inner particles, a Jacobi-preconditioned conjugate-gradient solver (warm-started), a
+dense direct solve (the oracle for tests and small teaching cases), negative-pressure
+clipping, and the neighbourhood minimum pressure P-hat used by the gradient (3).
+
+Sign convention (the textbook's): the rows are  -<lap P>_i / rho + c/dt^2 P_i = b_i  with
+b_i = gamma/dt^2 (n*_i - n0)/n0, i.e. <lap P> = -gamma rho/dt^2 (n* - n0)/n0, Eq. (8) with
+relaxation gamma.  The matrix is symmetric and, with at least one Dirichlet particle in
+every connected region (or the doubled diagonal where there is none), positive definite.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import PressureSolveError
+from .kernel import weight
+from .operators import DIM
+
+# Boundary classes of step 5.
+NO_EQUATION = 0   # ghost or dummy particle: no pressure equation, P = 0, not a neighbour
+SURFACE = 1       # n* < beta n0: Dirichlet boundary, P = 0
+INNER = 2         # every other fluid or wall particle: one row of the system
+
+
+def classify(kind: np.ndarray, n_star: np.ndarray, n0: float, beta: float) -> np.ndarray:
+    """Step 5: boundary class of every particle from its number density n* (Eq. (8) BCs).
+
+    Dummy and ghost particles take no equation; a particle with n* < beta n0 is free
+    surface (Dirichlet, P = 0); every other fluid or wall particle is inner.
+    """
+    from .scene import FLUID, WALL
+    bc = np.full(len(kind), NO_EQUATION, dtype=np.int8)
+    takes = (kind == FLUID) | (kind == WALL)
+    bc[takes & (n_star < beta * n0)] = SURFACE
+    bc[takes & ~(n_star < beta * n0)] = INNER
+    return bc
+
+
+def dirichlet_connected(pairs, bc: np.ndarray) -> np.ndarray:
+    """Step 8: which inner particles are linked to a free-surface particle.
+
+    Follows neighbour links (the Laplacian's pairs, within 3.1 l0) outward from every
+    surface particle through inner particles.  Returns a boolean array: True for surface
+    particles and for inner particles reached; an inner particle left False sits in a
+    region with no Dirichlet boundary, where the system would be singular.
+    """
+    connected = bc == SURFACE
+    inner = bc == INNER
+    while True:
+        reached = np.zeros(len(bc), dtype=bool)
+        reached[pairs.i[connected[pairs.j]]] = True
+        new = reached & inner & ~connected
+        if not new.any():
+            return connected
+        connected |= new
+
+
+class PPESystem(NamedTuple):
+    """The sparse pressure system for the inner particles.
+
+    ``rows`` are the particle indices of the unknowns; the matrix is
+    A = diag(``diag``) - C with C_kl = ``coef`` at (``k``, ``l``) (local indices, C symmetric).
+    """
+    rows: np.ndarray
+    diag: np.ndarray
+    k: np.ndarray
+    l: np.ndarray
+    coef: np.ndarray
+    b: np.ndarray
+    n_unconnected: int
+
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        return self.diag * x - np.bincount(self.k, weights=self.coef * x[self.l],
+                                           minlength=len(self.rows))
+
+    def dense(self) -> np.ndarray:
+        """The matrix as a dense array (small systems and tests only)."""
+        m = len(self.rows)
+        a = np.diag(self.diag.astype(float))
+        np.subtract.at(a, (self.k, self.l), self.coef)
+        return a
+
+
+def source_term(bc, n_star, n0, dt, gamma) -> np.ndarray:
+    """Step 6: b_i = gamma/dt^2 (n*_i - n0)/n0 for inner particles, 0 elsewhere (Eq. (8))."""
+    b = gamma / (dt * dt) * (n_star - n0) / n0
+    return np.where(bc == INNER, b, 0.0)
+
+
+def mixed_source_term(bc, n_star, n0, div_u, dt, weight_n) -> np.ndarray:
+    """Tanaka & Masunaga (2010) mixed source: -(1-a) div u*/dt + a (n* - n0)/(n0 dt^2).
+
+    An accuracy option beyond the paper ('mixed' in Params.source); ``weight_n`` is a.
+    """
+    b = -(1.0 - weight_n) * div_u / dt + weight_n * (n_star - n0) / (n0 * dt * dt)
+    return np.where(bc == INNER, b, 0.0)
+
+
+def assemble(pairs_lap, bc, b, n0_lap, lambda0, re_lap, rho, dt, compressibility,
+             connected) -> PPESystem:
+    """Step 7 and 8: the rows of Eq. (8) for inner particles.
+
+    ``pairs_lap`` holds every pair of non-dummy, non-ghost particles within re_lap.  For an
+    inner row i and each such neighbour j the coefficient is (2d/(n0 lambda0)) w(r_ij)/rho;
+    the diagonal is the sum of them plus compressibility/dt^2, doubled where i is not
+    connected to any free surface (the textbook's remedy for a singular region).
+    """
+    n = len(bc)
+    inner = bc == INNER
+    rows = np.flatnonzero(inner)
+    local = np.full(n, -1, dtype=np.int64)
+    local[rows] = np.arange(len(rows))
+    c = (2 * DIM / (n0_lap * lambda0)) * weight(pairs_lap.r, re_lap) / rho
+    row_pair = inner[pairs_lap.i]
+    diag_full = np.bincount(pairs_lap.i[row_pair], weights=c[row_pair], minlength=n)
+    diag = diag_full[rows] + compressibility / (dt * dt)
+    unconnected = ~connected[rows]
+    diag = np.where(unconnected, 2.0 * diag, diag)
+    both = row_pair & inner[pairs_lap.j]
+    return PPESystem(rows, diag, local[pairs_lap.i[both]], local[pairs_lap.j[both]], c[both],
+                     np.asarray(b, dtype=float)[rows], int(unconnected.sum()))
+
+
+def solve_cg(system: PPESystem, x0: np.ndarray | None, tol: float, maxiter: int):
+    """Solve A x = b by conjugate gradients with a Jacobi (diagonal) preconditioner.
+
+    Starts from ``x0`` (the previous step's pressure: a warm start), stops when
+    |b - A x| <= tol |b|.  Returns (x, iterations, relative residual).  Raises
+    ``PressureSolveError`` when ``maxiter`` iterations do not reach ``tol``.
+    """
+    b = system.b
+    m = len(b)
+    if m == 0:
+        return np.zeros(0), 0, 0.0
+    bnorm = float(np.sqrt(b @ b))
+    if bnorm == 0.0:
+        return np.zeros(m), 0, 0.0
+    x = np.zeros(m) if x0 is None else np.array(x0, dtype=float)
+    r = b - system.matvec(x)
+    z = r / system.diag
+    p = z.copy()
+    rz = r @ z
+    for it in range(maxiter + 1):
+        res = float(np.sqrt(r @ r)) / bnorm
+        if res <= tol:
+            return x, it, res
+        if it == maxiter:
+            break
+        ap = system.matvec(p)
+        alpha = rz / (p @ ap)
+        x += alpha * p
+        r -= alpha * ap
+        z = r / system.diag
+        rz_new = r @ z
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    raise PressureSolveError(
+        f"pressure solve did not converge: relative residual {res:.3e} after {maxiter} "
+        f"iterations (cg_tol={tol:g}, cg_maxiter={maxiter}); raise cg_maxiter or check "
+        f"the scene", iterations=maxiter, residual=res)
+
+
+def solve_dense(system: PPESystem) -> np.ndarray:
+    """Direct solve of the same system (Gaussian elimination, as the textbook does)."""
+    if len(system.rows) == 0:
+        return np.zeros(0)
+    return np.linalg.solve(system.dense(), system.b)
+
+
+def clip_negative(p: np.ndarray) -> np.ndarray:
+    """Step 9a: negative pressure is set to zero (the textbook's removeNegativePressure)."""
+    return np.maximum(p, 0.0)
+
+
+def minimum_pressure(pairs_n, p: np.ndarray, takes_part: np.ndarray) -> np.ndarray:
+    """Step 9b: P-hat_i = min(P_i, P_j over neighbours j within re_n that take part).
+
+    ``pairs_n`` are the pairs within 2.1 l0 among particles that take part (non-dummy,
+    non-ghost).  Used in place of P_i in the gradient (3): every pair then pushes apart,
+    which is what keeps the textbook scheme stable.
+    """
+    phat = np.where(takes_part, p, 0.0).astype(float)
+    np.minimum.at(phat, pairs_n.i, p[pairs_n.j])
+    return phat

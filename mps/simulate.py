@@ -1,0 +1,232 @@
+"""The run driver: scene -> simulation -> result.
+
+`run` owns the time loop: it picks the time step, calls the backend's step, checks the
+state after every step (NaN, Courant number, a particle through a wall, the pressure
+solve), feeds the gauges, keeps snapshots, reports progress and honours cancellation.
+A run that goes unstable raises `SimulationUnstable` whose ``result`` holds everything
+recorded up to the last good step.
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+
+from .errors import SimulationUnstable, PressureSolveError, Cancelled
+from .gauges import default_gauges
+from .params import check_positive
+from .result import Result
+from .scene import FLUID, GHOST, KIND_NAMES
+from .step import State, Constants, NumpyBackend
+
+BACKENDS = ("auto", "numpy", "numba")
+
+
+def numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def make_backend(name, scene, params, consts, solver="cg", stages=None):
+    """The stepper of backend ``name`` ('numpy', 'numba' or 'auto')."""
+    if name not in BACKENDS:
+        raise ValueError(f"backend={name!r} is not known; backend must be one of "
+                         f"{', '.join(BACKENDS)}")
+    if stages is not None or solver != "cg":
+        if name == "numba":
+            raise ValueError("backend='numba' does not take replacement stages or "
+                             "solver='dense'; use backend='numpy' for those")
+        name = "numpy"
+    if name == "auto":
+        name = "numba" if numba_available() else "numpy"
+        if name == "numpy":
+            warnings.warn("numba is not installed: running the (slower) numpy path",
+                          RuntimeWarning, stacklevel=3)
+    if name == "numba":
+        if not numba_available():
+            raise ValueError("backend='numba' needs the numba package, which is not "
+                             "installed: pip install numba, or use backend='numpy'")
+        from .fast import NumbaBackend
+        return NumbaBackend(scene, params, consts)
+    return NumpyBackend(scene, params, consts, solver=solver, stages=stages)
+
+
+def _first_bad(state, fluid_only=True):
+    """Index of the first particle with a non-finite position or velocity, or None."""
+    bad = ~(np.isfinite(state.pos).all(axis=1) & np.isfinite(state.vel).all(axis=1))
+    if fluid_only:
+        bad &= state.kind == FLUID
+    bad &= state.kind != GHOST
+    k = np.flatnonzero(bad)
+    return int(k[0]) if len(k) else None
+
+
+def _through_wall(state, solids, l0):
+    """First fluid particle whose centre is more than l0/2 inside a solid, or None."""
+    fluid = state.kind == FLUID
+    x, y = state.pos[:, 0], state.pos[:, 1]
+    h = 0.5 * l0
+    for x0, x1, y0, y1 in solids:
+        inside = fluid & (x > x0 + h) & (x < x1 - h) & (y > y0 + h) & (y < y1 - h)
+        if inside.any():
+            return int(np.argmax(inside))
+    return None
+
+
+def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
+        snapshot_interval: float = 0.05, progress=None, cancel=None, solver: str = "cg",
+        stages=None, state=None) -> Result:
+    """Run ``scene`` from t = 0 to ``t_end`` seconds and return a `Result`.
+
+    ``params`` overrides the scene's parameters (same l0).  ``gauges`` defaults to the
+    scene's (`mps.gauges.default_gauges`).  ``progress(t, t_end, step, wall_seconds)`` is
+    called about every 0.25 s of wall time; ``cancel()`` returning True stops the run with
+    `Cancelled` (its ``result`` holds what was recorded).  ``state`` replaces the scene's
+    initial state (tests inject faults this way).
+    """
+    params = scene.params if params is None else params
+    if abs(params.l0 - scene.l0) > 1e-12 * scene.l0:
+        raise ValueError(f"params.l0={params.l0:g} differs from the scene's l0={scene.l0:g}; "
+                         f"build the scene at the l0 you want")
+    t_end = check_positive("t_end", t_end, 1.0e4)
+    snapshot_interval = check_positive("snapshot_interval", snapshot_interval, 1.0e4)
+    if solver not in ("cg", "dense"):
+        raise ValueError(f"solver={solver!r} is not known; solver must be 'cg' or 'dense'")
+    if not params.adaptive_dt and t_end / params.dt > 1e8:
+        raise ValueError(f"t_end={t_end:g} s at dt={params.dt:g} s needs more than 1e8 "
+                         f"steps; shorten t_end or raise dt")
+    consts = Constants.of(params)
+    t_compile = time.perf_counter()
+    stepper = make_backend(backend, scene, params, consts, solver=solver, stages=stages)
+    compile_seconds = time.perf_counter() - t_compile
+    if state is None:
+        state = State(scene.pos.astype(float).copy(), scene.vel.astype(float).copy(),
+                      np.zeros(scene.n), scene.kind.astype(np.int8).copy())
+    gauges = default_gauges(scene) if gauges is None else list(gauges)
+    l0 = params.l0
+
+    diag_names = ("dt", "cg_iterations", "cg_residual", "courant", "n_surface", "n_inner",
+                  "n_unconnected", "n_outflow", "n_fluid_inner")
+    diag = {k: [] for k in diag_names}
+    times = []
+    snaps = {"t": [], "pos": [], "vel": [], "p": [], "kind": []}
+    warn_list = []
+
+    def record(t, info):
+        times.append(t)
+        for k, v in zip(diag_names, info):
+            diag[k].append(v)
+        for g in gauges:
+            g.record(t, state)
+
+    def snapshot(t):
+        snaps["t"].append(t)
+        snaps["pos"].append(state.pos.astype(np.float32))
+        snaps["vel"].append(state.vel.astype(np.float32))
+        snaps["p"].append(state.p.astype(np.float32))
+        snaps["kind"].append(state.kind.copy())
+
+    wall0 = time.perf_counter()
+    particle_steps = 0
+
+    def result(status, message=""):
+        wall = time.perf_counter() - wall0
+        series = {"t": np.asarray(times)}
+        for k in diag_names:
+            series[k] = np.asarray(diag[k])
+        for g in gauges:
+            series.update(g.series())
+        snap = {k: np.asarray(v) for k, v in snaps.items()}
+        meta = dict(scene=scene.name, info=scene.info, params=params.to_dict(),
+                    backend=stepper.name, solver=solver, n_particles=scene.counts(),
+                    steps=len(times) - 1, t_end=t_end, t_reached=times[-1] if times else 0.0,
+                    wall_seconds=wall, compile_seconds=compile_seconds,
+                    particle_steps_per_second=particle_steps / wall if wall > 0 else 0.0,
+                    status=status, message=message, warnings=warn_list,
+                    group_names={str(k): v for k, v in scene.group_names.items()},
+                    gravity_dir=list(scene.gravity_dir), domain=list(scene.domain))
+        return Result(meta=meta, series=series, snapshots=snap,
+                      static={"group": scene.group.copy(), "kind0": scene.kind.copy()})
+
+    def fail(reason, text, t, k, particle=None):
+        where = ""
+        if particle is not None:
+            x, y = state.pos[particle]
+            where = (f", particle {particle} ({KIND_NAMES[int(state.kind[particle])]}, "
+                     f"at x={x:.4g} m, y={y:.4g} m)")
+        msg = f"run unstable at t={t:.4f} s, step {k}{where}: {text}"
+        raise SimulationUnstable(msg, t=t, step=k, particle=particle, reason=reason,
+                                 result=result("unstable", msg))
+
+    t, k = 0.0, 0
+    bad = _first_bad(state)
+    if bad is not None:
+        fail("nan", "non-finite position or velocity in the initial state", t, k, bad)
+    record(0.0, (0.0, 0, 0.0, 0.0, 0, 0, 0, 0, 0))
+    snapshot(0.0)
+    next_snap = snapshot_interval
+    next_report = wall0
+    thin_warned = False
+    n_fixed = int(math.ceil(t_end / params.dt - 1e-9))
+    while (k < n_fixed) if not params.adaptive_dt else (t < t_end - 1e-9 * params.dt):
+        if cancel is not None and cancel():
+            raise Cancelled(f"run cancelled at t={t:.3f} s", result=result("cancelled",
+                                                                           "cancelled"))
+        dt = params.dt
+        if params.adaptive_dt:
+            fluid = state.kind == FLUID
+            umax = float(np.sqrt(np.max(np.sum(state.vel[fluid] ** 2, axis=1)))) \
+                if fluid.any() else 0.0
+            # the velocity can grow by g dt during the step: bound |u| + g dt
+            umax = umax + params.g * dt
+            dt = min(params.dt, params.courant * l0 / umax) if umax > 0 else params.dt
+            dt = min(dt, t_end - t)
+        active = int(np.sum(state.kind != GHOST))
+        previous = state
+        try:
+            state, info = stepper.step(state, dt)
+        except PressureSolveError as e:
+            state = previous
+            fail("pressure-solve", str(e), t + dt, k + 1)
+        except FloatingPointError as e:  # pragma: no cover - numpy errstate is not raised
+            state = previous
+            fail("nan", str(e), t + dt, k + 1)
+        k += 1
+        t = k * params.dt if not params.adaptive_dt else t + dt
+        particle_steps += active
+        bad = _first_bad(state)
+        if bad is None and not np.isfinite(state.p).all():
+            bad = int(np.flatnonzero(~np.isfinite(state.p))[0])
+        if bad is not None:
+            fail("nan", "a position, velocity or pressure became NaN or infinite", t, k, bad)
+        if info.courant > params.courant_stop:
+            fluid = state.kind == FLUID
+            speed = np.where(fluid, np.hypot(state.vel[:, 0], state.vel[:, 1]), -1.0)
+            fail("courant", f"Courant number {info.courant:.3g} exceeds courant_stop="
+                 f"{params.courant_stop:g} (dt={dt:g} s, l0={l0:g} m): use a smaller dt or "
+                 f"adaptive_dt=True", t, k, int(np.argmax(speed)))
+        wall_hit = _through_wall(state, scene.solids, l0)
+        if wall_hit is not None:
+            fail("through-wall", "a fluid particle went through a wall", t, k, wall_hit)
+        if info.n_fluid_inner == 0 and np.any(state.kind == FLUID) and not thin_warned:
+            thin_warned = True
+            text = (f"at t={t:.3f} s every fluid particle is free surface: pressure "
+                    f"vanishes (the water is shallower than about 4 l0 = {4 * l0:g} m); "
+                    f"results there are gravity and collisions only")
+            warn_list.append(text)
+            warnings.warn(text, RuntimeWarning, stacklevel=2)
+        record(t, (dt,) + tuple(info))
+        if t >= next_snap - 1e-9:
+            snapshot(t)
+            next_snap += snapshot_interval
+        if progress is not None:
+            now = time.perf_counter()
+            if now >= next_report or t >= t_end - 1e-9 * dt:
+                progress(t, t_end, k, now - wall0)
+                next_report = now + 0.25
+    return result("ok")

@@ -1,0 +1,243 @@
+"""One semi-implicit MPS step, Eq. (2) split as in the textbook program (numpy reference).
+
+    1. viscosity (6) + gravity  -> acceleration          `viscosity_and_gravity`
+    2. u* = u + dt a,  r* = r + dt u*                    `predict`
+    3. collision                                         `collision`
+    4. number density n* at r*                           `operators.number_density`
+    5-9. pressure Poisson equation (8), P >= 0, P-hat    `pressure_step`
+    10. pressure gradient (3) -> u, r at k+1             `correct`
+    11. fluid that left the domain becomes ghost         `remove_outflow`
+
+Every function here is pure: it takes arrays and returns new ones.  `step` strings them
+together; a lesson can pass its own versions of the stages through ``stages``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from . import operators as ops
+from . import pressure as ppe
+from .kernel import reference_density, reference_lambda
+from .neighbors import neighbor_pairs
+from .scene import FLUID, WALL, DUMMY, GHOST
+
+
+@dataclass(frozen=True)
+class Constants:
+    """Lattice constants of a run: Eqs. (4) and (7) at the run's l0 and radii."""
+    n0_n: float        # Eq. (4) with re = 2.1 l0: number density and gradient
+    n0_lap: float      # Eq. (4) with re = 3.1 l0: Laplacian
+    lambda0: float     # Eq. (7) with re = 3.1 l0 [m^2]
+
+    @classmethod
+    def of(cls, params) -> "Constants":
+        return cls(reference_density(params.l0, params.re_n),
+                   reference_density(params.l0, params.re_lap),
+                   reference_lambda(params.l0, params.re_lap))
+
+
+@dataclass
+class State:
+    """The particles at one instant. ``p`` is the pressure of the last step [Pa]."""
+    pos: np.ndarray
+    vel: np.ndarray
+    p: np.ndarray
+    kind: np.ndarray
+
+    def copy(self) -> "State":
+        return State(self.pos.copy(), self.vel.copy(), self.p.copy(), self.kind.copy())
+
+
+class StepInfo(NamedTuple):
+    """Diagnostics of one step."""
+    cg_iterations: int
+    cg_residual: float
+    courant: float          # max |u| dt / l0 over fluid particles at the end of the step
+    n_surface: int          # particles with a Dirichlet (P = 0) condition
+    n_inner: int            # rows of the pressure system
+    n_unconnected: int      # inner particles with no path to a free surface (diagonal doubled)
+    n_outflow: int          # fluid particles that left the domain in this step
+    n_fluid_inner: int      # fluid particles with a pressure equation (0: pressure vanishes)
+
+
+def viscosity_and_gravity(pairs_lap, vel, kind, nu, gravity, re_lap, n0_lap, lambda0):
+    """Step 1: a_i = nu <lap u>_i + g for fluid particles (Eq. (1) without pressure).
+
+    ``pairs_lap`` covers every non-ghost neighbour within re_lap: walls and dummies count
+    with their (zero) velocity, as in the textbook.  Non-fluid rows get zero.
+    """
+    n = len(vel)
+    acc = nu * ops.laplacian(pairs_lap, vel, re_lap, n0_lap, lambda0, n) + np.asarray(gravity)
+    return np.where((kind == FLUID)[:, None], acc, 0.0)
+
+
+def predict(pos, vel, acc, kind, dt):
+    """Step 2 (Eq. (2), explicit part): u* = u + dt a, r* = r + dt u*, fluid only."""
+    fluid = (kind == FLUID)[:, None]
+    vel_star = np.where(fluid, vel + dt * acc, vel)
+    pos_star = np.where(fluid, pos + dt * vel_star, pos)
+    return pos_star, vel_star
+
+
+def collision(pairs_col, pos, vel, kind, restitution, dt):
+    """Step 3: the textbook's collision model between particles closer than 0.5 l0.
+
+    For each fluid particle i, its neighbours j (any non-ghost kind) are visited in
+    index order; where j approaches i, the approaching part of the relative normal
+    velocity v_n = (u_i - u_j).n is removed with restitution e: u_i -= (1 + e)/2 v_n n
+    (equal masses).  As in the textbook, u_i is updated as the visits go on while every
+    u_j is read from before the collision stage (j is not changed in i's pass).  Then
+    r_i += (u_i,new - u_i) dt.  Collisions are rare, so a plain loop over the close pairs
+    (sorted by i, then j) is the clearest way to write it.
+    """
+    new = vel.copy()
+    for i, j, dx, dy, r in zip(*pairs_col):
+        if kind[i] != FLUID:
+            continue
+        nx, ny = dx / r, dy / r
+        vn = (new[i, 0] - vel[j, 0]) * nx + (new[i, 1] - vel[j, 1]) * ny
+        if vn > 0.0:
+            f = 0.5 * (1.0 + restitution) * vn
+            new[i, 0] -= f * nx
+            new[i, 1] -= f * ny
+    return pos + (new - vel) * dt, new
+
+
+def pressure_step(pairs_lap, n_star, kind, vel_star, p_prev, params, consts, dt,
+                  solver="cg"):
+    """Steps 5-9: Eq. (8) for the pressure at k+1, then P >= 0 and P-hat.
+
+    ``pairs_lap`` holds every pair of non-dummy, non-ghost particles within re_lap.
+    Returns (P, P-hat, bc, StepInfo-like dict).
+    """
+    bc = ppe.classify(kind, n_star, consts.n0_n, params.beta)
+    if params.source == "textbook":
+        b = ppe.source_term(bc, n_star, consts.n0_n, dt, params.gamma)
+    else:
+        pairs_n = pairs_lap.within(params.re_n)
+        div = ops.divergence(pairs_n, np.where((kind == FLUID)[:, None], vel_star, 0.0),
+                             params.re_n, consts.n0_n, len(kind))
+        b = ppe.mixed_source_term(bc, n_star, consts.n0_n, div, dt, params.mixed_weight)
+    connected = ppe.dirichlet_connected(pairs_lap, bc)
+    system = ppe.assemble(pairs_lap, bc, b, consts.n0_lap, consts.lambda0, params.re_lap,
+                          params.rho, dt, params.compressibility, connected)
+    if solver == "dense":
+        x, iters, res = ppe.solve_dense(system), 0, 0.0
+    else:
+        x, iters, res = ppe.solve_cg(system, p_prev[system.rows], params.cg_tol,
+                                     params.cg_maxiter)
+    p = np.zeros(len(kind))
+    p[system.rows] = x
+    p = ppe.clip_negative(p)
+    takes = (kind == FLUID) | (kind == WALL)
+    phat = ppe.minimum_pressure(pairs_lap.within(params.re_n), p, takes)
+    info = dict(cg_iterations=iters, cg_residual=res, n_surface=int(np.sum(bc == ppe.SURFACE)),
+                n_inner=len(system.rows), n_unconnected=system.n_unconnected,
+                n_fluid_inner=int(np.sum((bc == ppe.INNER) & (kind == FLUID))))
+    return p, phat, bc, info
+
+
+def correct(pairs_n, pos_star, vel_star, p, phat, kind, rho, re_n, n0_n, dt):
+    """Step 10: u = u* - dt/rho <grad P>,  r = r* - dt^2/rho <grad P>  (fluid only).
+
+    The gradient is Eq. (3) with (P_j - P-hat_i) over non-dummy neighbours within re_n.
+    """
+    grad = ops.gradient(pairs_n, p, re_n, n0_n, len(p), phi_i=phat)
+    fluid = (kind == FLUID)[:, None]
+    vel = np.where(fluid, vel_star - dt / rho * grad, vel_star)
+    pos = np.where(fluid, pos_star - dt * dt / rho * grad, pos_star)
+    return pos, vel
+
+
+def remove_outflow(pos, kind, domain):
+    """Step 11: fluid particles outside ``domain`` = (xmin, xmax, ymin, ymax) become ghosts."""
+    x, y = pos[:, 0], pos[:, 1]
+    out = (kind == FLUID) & ((x < domain[0]) | (x > domain[1]) | (y < domain[2]) |
+                             (y > domain[3]))
+    return np.where(out, GHOST, kind).astype(np.int8), int(out.sum())
+
+
+def active_mask(kind, pos, params):
+    """Particles that take part in the loops: not ghosts, and, with ``idle_walls``, only
+    walls and dummies that fluid could reach through the equations this step.
+
+    A wall row uses neighbours within re_lap, and the fluid that couples to it lies within
+    re_lap, so walls and dummies within 2 re_lap + l0 of a fluid particle are kept awake.
+    """
+    active = kind != GHOST
+    if not params.idle_walls:
+        return active
+    fluid = kind == FLUID
+    solid = np.flatnonzero(active & ~fluid)
+    reach = 2 * params.re_lap + params.l0
+    both = np.concatenate([np.flatnonzero(fluid), solid])
+    pairs = neighbor_pairs(pos, reach, np.isin(np.arange(len(kind)), both))
+    near = np.zeros(len(kind), dtype=bool)
+    near[pairs.i[fluid[pairs.j]]] = True
+    return active & (fluid | near)
+
+
+class NumpyBackend:
+    """The reference path: `step` on whole arrays, one call per step."""
+    name = "numpy"
+
+    def __init__(self, scene, params, consts, solver="cg", stages=None):
+        self.params, self.consts = params, consts
+        self.gravity = np.asarray(scene.gravity_dir, dtype=float) * params.g
+        self.domain, self.solver, self.stages = scene.domain, solver, stages
+
+    def step(self, state, dt):
+        return step(state, self.params, self.consts, self.gravity, self.domain, dt,
+                    self.solver, self.stages)
+
+
+def step(state: State, params, consts: Constants, gravity, domain, dt: float,
+         solver: str = "cg", stages=None):
+    """Advance ``state`` by one step ``dt``; returns (new State, StepInfo).
+
+    ``gravity`` is the acceleration vector [m/s^2] (the scene's direction times g).
+    ``stages`` may replace stage functions by name (``predict``, ``collision``,
+    ``pressure_step``, ``correct``, ...) — the lessons plug students' code in here.
+    """
+    S = dict(viscosity_and_gravity=viscosity_and_gravity, predict=predict,
+             collision=collision, number_density=ops.number_density,
+             pressure_step=pressure_step, correct=correct)
+    if stages:
+        unknown = set(stages) - set(S)
+        if unknown:
+            raise ValueError(f"unknown stage(s) {sorted(unknown)}; stages are {sorted(S)}")
+        S.update(stages)
+    kind = state.kind
+    n = len(kind)
+    active = active_mask(kind, state.pos, params)
+    # 1-2: viscosity + gravity at r^k, then the provisional u*, r*
+    pairs = neighbor_pairs(state.pos, params.re_lap, active)
+    acc = S["viscosity_and_gravity"](pairs, state.vel, kind, params.nu, gravity,
+                                     params.re_lap, consts.n0_lap, consts.lambda0)
+    pos, vel = S["predict"](state.pos, state.vel, acc, kind, dt)
+    # 3: collisions at r*
+    pairs_col = neighbor_pairs(pos, params.collision_distance, active)
+    pos, vel = S["collision"](pairs_col, pos, vel, kind, params.restitution, dt)
+    # 4: number density n* at r* (walls and dummies included)
+    pairs = neighbor_pairs(pos, params.re_lap, active)
+    n_star = S["number_density"](pairs.within(params.re_n), params.re_n, n)
+    # 5-9: pressure; its pairs leave dummies out
+    takes = active & (kind != DUMMY)
+    pairs_p = pairs.where(takes[pairs.i] & takes[pairs.j])
+    p, phat, bc, info = S["pressure_step"](pairs_p, n_star, kind, vel, state.p, params,
+                                           consts, dt, solver)
+    # 10: pressure gradient corrects u* and r*
+    pos, vel = S["correct"](pairs_p.within(params.re_n), pos, vel, p, phat, kind,
+                            params.rho, params.re_n, consts.n0_n, dt)
+    # 11: outflow
+    kind_new, n_out = remove_outflow(pos, kind, domain)
+    fluid = kind_new == FLUID
+    umax = float(np.sqrt(np.max(np.sum(vel[fluid] ** 2, axis=1)))) if fluid.any() else 0.0
+    p = np.where(kind_new == GHOST, 0.0, p)
+    return State(pos, vel, p, kind_new), StepInfo(
+        info["cg_iterations"], info["cg_residual"], umax * dt / params.l0,
+        info["n_surface"], info["n_inner"], info["n_unconnected"], n_out,
+        info["n_fluid_inner"])
