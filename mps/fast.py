@@ -409,27 +409,28 @@ def _min_pressure(p, kind, awake, off, nbr, dist, re_n, phat):
 
 
 @njit(cache=True, parallel=True)
-def _correct(pos, vel, p, phat, kind, off, nbr, dist, re_n, coef, dt):
+def _correct(pos, vel, p, phat, kind, off, nbr, dist, re_n, coef, dt, pos_out, vel_out):
     """Stage 10: grad P by (3) with (P_j - P-hat_i) over non-dummy j within re_n;
-    u -= dt/rho grad P, r -= dt^2/rho grad P (fluid).  ``coef`` = d/(n0 rho)."""
+    u = u* - dt/rho grad P, r = r* - dt^2/rho grad P (fluid).  ``coef`` = d/(n0 rho).
+    Reads r*, u* and writes the new values to separate arrays (no row sees another
+    row's update)."""
     n = p.shape[0]
     for i in prange(n):
-        if kind[i] != FLUID:
-            continue
         gx = 0.0
         gy = 0.0
-        for q in range(off[i], off[i + 1]):
-            r = dist[q]
-            j = nbr[q]
-            if r < re_n and kind[j] != DUMMY:
-                w = re_n / r - 1.0
-                f = (p[j] - phat[i]) / (r * r) * w
-                gx += f * (pos[j, 0] - pos[i, 0])
-                gy += f * (pos[j, 1] - pos[i, 1])
-        vel[i, 0] -= dt * coef * gx
-        vel[i, 1] -= dt * coef * gy
-        pos[i, 0] -= dt * dt * coef * gx
-        pos[i, 1] -= dt * dt * coef * gy
+        if kind[i] == FLUID:
+            for q in range(off[i], off[i + 1]):
+                r = dist[q]
+                j = nbr[q]
+                if r < re_n and kind[j] != DUMMY:
+                    w = re_n / r - 1.0
+                    f = (p[j] - phat[i]) / (r * r) * w
+                    gx += f * (pos[j, 0] - pos[i, 0])
+                    gy += f * (pos[j, 1] - pos[i, 1])
+        vel_out[i, 0] = vel[i, 0] - dt * coef * gx
+        vel_out[i, 1] = vel[i, 1] - dt * coef * gy
+        pos_out[i, 0] = pos[i, 0] - dt * dt * coef * gx
+        pos_out[i, 1] = pos[i, 1] - dt * dt * coef * gy
 
 
 @njit(cache=True)
@@ -506,10 +507,12 @@ class NumbaBackend:
         p[rows] = np.maximum(x, 0.0)
         phat = np.empty(n)
         _min_pressure(p, kind, awake, off, nbr, dist, P.re_n, phat)
-        _correct(pos2, vel2, p, phat, kind, off, nbr, dist, P.re_n, DIM / (C.n0_n * P.rho), dt)
+        pos3, vel3 = np.empty_like(pos), np.empty_like(vel)
+        _correct(pos2, vel2, p, phat, kind, off, nbr, dist, P.re_n, DIM / (C.n0_n * P.rho), dt,
+                 pos3, vel3)
         xmin, xmax, ymin, ymax = self.domain
-        n_out, umax = _outflow(pos2, vel2, p, kind, xmin, xmax, ymin, ymax)
+        n_out, umax = _outflow(pos3, vel3, p, kind, xmin, xmax, ymin, ymax)
         n_fluid_inner = int(np.sum((bc == INNER) & (state.kind == FLUID)))
-        return State(pos2, vel2, p, kind), StepInfo(
+        return State(pos3, vel3, p, kind), StepInfo(
             int(iters), float(res), umax * dt / P.l0, int(np.sum(bc == SURFACE)), len(rows),
             int(n_unconn), int(n_out), n_fluid_inner)

@@ -82,13 +82,17 @@ class Totals:
                 "kinetic_energy": a[:, 2], "potential_energy": a[:, 3]}
 
 
-def default_gauges(scene):
-    """The gauges a scene asks for through its ``info``: front, pressure probe, totals."""
+def default_gauges(scene, t_end):
+    """The gauges a scene asks for through its ``info``: totals, the surge front (from
+    ``wall_face_x``), a pressure probe (``probe_point``), hydrographs (``sections``)."""
+    from .hydrograph import HydrographGauge
     p = scene.params
     gravity = np.asarray(scene.gravity_dir) * p.g
     gauges = [Totals(p.l0, p.rho, gravity)]
-    if "wall_face_x" in scene.info and scene.name.startswith("dam-break"):
+    if "wall_face_x" in scene.info:
         gauges.append(FrontGauge(scene.info["wall_face_x"], p.l0))
+    if "sections" in scene.info:
+        gauges.append(HydrographGauge(scene.info["sections"], p.l0, t_end))
     if "probe_point" in scene.info:
         gauges.append(PressureProbe(scene.info["probe_point"], scene.info["probe_radius"]))
     return gauges

@@ -105,3 +105,80 @@ def plot_probe(result, reference=None, ax=None):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return ax
+
+
+def plot_hydrograph(result, ax=None, form="count", label_suffix="", colour=None,
+                    inflow=4.0, outflow=6.02):
+    """The paper's Figure 3: discharge at x = 4.0 m (dashed) and 6.02 m (solid), smoothed
+    (0.1 s), with the raw 0.02 s windows faint behind, peaks marked, ratio in the legend."""
+    from .hydrograph import peaks
+    if ax is None:
+        fig, ax = figure(figsize=(7, 4))
+    ex = result.extra
+    t = ex["q_t"]
+    secs = list(np.asarray(ex["q_sections"]))
+    pk = peaks(ex, inflow, outflow, form=form)["smooth"]
+    col = colour or "C0"
+    for X, ls, tag in ((inflow, "--", "in"), (outflow, "-", "weir")):
+        s = int(np.argmin(np.abs(np.asarray(secs) - X)))
+        ax.plot(t, ex[f"q_{form}"][s], ls, color=col, alpha=0.2, lw=0.8)
+        ax.plot(t, ex[f"q_{form}_smooth"][s], ls, color=col, lw=1.8,
+                label=f"x = {X:g} m{label_suffix}")
+        ax.plot(pk[f"t_peak_{tag}"], pk[f"peak_q_{tag}"], "o", color=col)
+    ratio = pk["peak_ratio"]
+    ax.plot([], [], " ", label=f"peak ratio {ratio:.2f}" if ratio else "no inflow peak")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("q [m$^2$/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    info = result.meta.get("info", {})
+    ax.set_title(f"hydrographs (l0 = {result.meta['params']['l0']:g} m, slope "
+                 f"{info.get('slope_deg', 0):g} deg, pond {'on' if info.get('pond') else 'off'})")
+    return ax
+
+
+def nearest_frames(result, times):
+    """Indices of the snapshots nearest to each of ``times``."""
+    ts = np.asarray(result.snapshots["t"])
+    return [int(np.argmin(np.abs(ts - t))) for t in times]
+
+
+def plot_snapshots(result, times, xlim=(3.5, 7.5), ylim=(-0.1, 0.7)):
+    """The paper's Figure 2: particle snapshots at ``times``, block and pond water in two
+    colours (so the entrainment of the pond is visible)."""
+    idx = nearest_frames(result, times)
+    fig, axes = figure(len(idx), 1, figsize=(8, 1.35 * len(idx)), sharex=True)
+    axes = np.atleast_1d(axes)
+    snap, group = result.snapshots, result.static["group"]
+    for ax, k in zip(axes, idx):
+        pos = snap["pos"][k]
+        m = (pos[:, 0] > xlim[0] - 0.2) & (pos[:, 0] < xlim[1] + 0.2)
+        draw_particles(ax, pos[m], snap["kind"][k][m], group[m], size=2, show_dummy=False)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_ylabel("")
+        ax.set_xlabel("")
+        ax.text(0.01, 0.8, f"t = {snap['t'][k]:.2f} s", transform=ax.transAxes, fontsize=8)
+    axes[-1].set_xlabel("x along the bed [m]  (blue: block water, red: pond water)")
+    return fig
+
+
+def animate(result, path, xlim=None, fps=10):
+    """An animated GIF of the snapshots (Pillow writer)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    snap, group = result.snapshots, result.static["group"]
+    fig, ax = figure(figsize=(9, 2.2))
+
+    def frame(k):
+        ax.clear()
+        draw_particles(ax, snap["pos"][k], snap["kind"][k], group, size=1.5,
+                       show_dummy=False)
+        if xlim:
+            ax.set_xlim(*xlim)
+        ax.set_title(f"t = {snap['t'][k]:.2f} s", fontsize=9)
+
+    anim = FuncAnimation(fig, frame, frames=len(snap["t"]))
+    anim.save(path, writer=PillowWriter(fps=fps))
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+    return path

@@ -107,7 +107,7 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
     if state is None:
         state = State(scene.pos.astype(float).copy(), scene.vel.astype(float).copy(),
                       np.zeros(scene.n), scene.kind.astype(np.int8).copy())
-    gauges = default_gauges(scene) if gauges is None else list(gauges)
+    gauges = default_gauges(scene, t_end) if gauges is None else list(gauges)
     l0 = params.l0
 
     diag_names = ("dt", "cg_iterations", "cg_residual", "courant", "n_surface", "n_inner",
@@ -142,6 +142,10 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         for g in gauges:
             series.update(g.series())
         snap = {k: np.asarray(v) for k, v in snaps.items()}
+        extra = {}
+        for g in gauges:
+            if hasattr(g, "extra"):
+                extra.update(g.extra())
         meta = dict(scene=scene.name, info=scene.info, params=params.to_dict(),
                     backend=stepper.name, solver=solver, n_particles=scene.counts(),
                     steps=len(times) - 1, t_end=t_end, t_reached=times[-1] if times else 0.0,
@@ -151,7 +155,8 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
                     group_names={str(k): v for k, v in scene.group_names.items()},
                     gravity_dir=list(scene.gravity_dir), domain=list(scene.domain))
         return Result(meta=meta, series=series, snapshots=snap,
-                      static={"group": scene.group.copy(), "kind0": scene.kind.copy()})
+                      static={"group": scene.group.copy(), "kind0": scene.kind.copy()},
+                      extra=extra)
 
     def fail(reason, text, t, k, particle=None):
         where = ""

@@ -165,19 +165,28 @@ def active_mask(kind, pos, params):
     walls and dummies that fluid could reach through the equations this step.
 
     A wall row uses neighbours within re_lap, and the fluid that couples to it lies within
-    re_lap, so walls and dummies within 2 re_lap + l0 of a fluid particle are kept awake.
+    re_lap, so every wall or dummy within R = 2 re_lap + l0 of a fluid particle is kept
+    awake.  Found on a grid of cells of side R: a solid particle is awake when any fluid
+    particle is in its cell or the eight around it (that covers everything within R).
     """
     active = kind != GHOST
     if not params.idle_walls:
         return active
     fluid = kind == FLUID
-    solid = np.flatnonzero(active & ~fluid)
-    reach = 2 * params.re_lap + params.l0
-    both = np.concatenate([np.flatnonzero(fluid), solid])
-    pairs = neighbor_pairs(pos, reach, np.isin(np.arange(len(kind)), both))
-    near = np.zeros(len(kind), dtype=bool)
-    near[pairs.i[fluid[pairs.j]]] = True
-    return active & (fluid | near)
+    if not fluid.any():
+        return fluid
+    R = 2 * params.re_lap + params.l0
+    origin = pos[active].min(axis=0)
+    cell = np.floor((pos - origin) / R).astype(np.int64) + 1
+    cell[~active] = 0
+    nx, ny = int(cell[:, 0].max()) + 2, int(cell[:, 1].max()) + 2
+    wet = np.zeros((nx, ny), dtype=bool)
+    wet[cell[fluid, 0], cell[fluid, 1]] = True
+    near = wet.copy()
+    for ox in (-1, 0, 1):
+        for oy in (-1, 0, 1):
+            near[1:-1, 1:-1] |= wet[1 + ox:nx - 1 + ox, 1 + oy:ny - 1 + oy]
+    return active & (fluid | near[cell[:, 0], cell[:, 1]])
 
 
 class NumpyBackend:

@@ -1,0 +1,121 @@
+"""The paper's hydrograph: discharge per unit width through a section x = X.
+
+Two measures, both per window of 0.02 s (the paper's):
+
+- **count form** (exact volume flux): the net number of fluid particles whose centre
+  crossed X downstream during the window, times l0^2 (a particle's volume per unit
+  width), over the window length;
+- **velocity form** (the paper's): sum of u_x l0 over the fluid particles within a slab of
+  width l0 centred on X, averaged over the window (time-weighted by dt).
+
+The raw count is quantised (one particle = l0^2/0.02 s), so peaks are read from a centred
+moving average over 0.1 s; raw and smoothed series are both kept.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .scene import FLUID
+
+WINDOW = 0.02      # s, the paper's discharge interval
+SMOOTH = 0.1       # s, centred moving average for reading peaks
+
+
+class HydrographGauge:
+    """Discharge at each of ``sections`` (x positions [m]) in windows of ``window`` s."""
+
+    def __init__(self, sections, l0: float, t_end: float, window: float = WINDOW,
+                 name: str = "q"):
+        self.x = np.asarray(sections, dtype=float)
+        self.l0, self.window, self.name = l0, window, name
+        self.nwin = int(np.ceil(t_end / window - 1e-9))
+        self.count = np.zeros((len(self.x), self.nwin), dtype=np.int64)
+        self.vel_int = np.zeros((len(self.x), self.nwin))
+        self.time_in = np.zeros(self.nwin)
+        self._prev_x = None
+        self._prev_fluid = None
+        self._t = 0.0
+
+    def record(self, t, state):
+        x = state.pos[:, 0]
+        if self._prev_x is not None and t > self._t:
+            dt = t - self._t
+            w = min(int((t - 1e-9 * dt) / self.window), self.nwin - 1)
+            was = self._prev_fluid
+            for s, X in enumerate(self.x):
+                before = self._prev_x[was] < X
+                after = x[was] >= X
+                self.count[s, w] += int(np.sum(before & after)) - int(np.sum(~before & ~after))
+                fluid = state.kind == FLUID
+                slab = fluid & (np.abs(x - X) < 0.5 * self.l0)
+                self.vel_int[s, w] += dt * float(np.sum(state.vel[slab, 0])) * self.l0
+            self.time_in[w] += dt
+        self._prev_x = x.copy()
+        self._prev_fluid = state.kind == FLUID
+        self._t = t
+
+    def series(self):
+        return {}
+
+    def extra(self):
+        """Window arrays: ``q_t`` (window centres), ``q_sections``, ``q_count`` and
+        ``q_velocity`` (sections x windows, m^2/s), their smoothed versions, raw counts."""
+        return hydrograph_arrays(self.x, self.count, self.vel_int, self.time_in, self.l0,
+                                 self.window)
+
+
+def hydrograph_arrays(sections, count, vel_int, time_in, l0, window=WINDOW):
+    """Discharge series from per-window crossing counts and velocity integrals."""
+    nwin = count.shape[1]
+    filled = time_in > 0
+    q_count = count * (l0 * l0) / window
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q_vel = np.where(filled, vel_int / np.where(filled, time_in, 1.0), 0.0)
+    t = (np.arange(nwin) + 0.5) * window
+    k = max(1, int(round(SMOOTH / window)))
+    return {"q_t": t, "q_sections": np.asarray(sections, dtype=float),
+            "q_count": q_count, "q_velocity": q_vel,
+            "q_count_smooth": moving_average(q_count, k),
+            "q_velocity_smooth": moving_average(q_vel, k),
+            "q_crossings": count, "q_window": np.array(window)}
+
+
+def moving_average(a, k: int):
+    """Centred moving average over ``k`` samples along the last axis (edges: the mean of
+    the samples that exist, so a constant stays constant)."""
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    if k <= 1:
+        return a.copy()
+    lo = k // 2
+    hi = k - lo - 1
+    c = np.cumsum(np.pad(a, ((0, 0), (1, 0))), axis=1)
+    n = a.shape[1]
+    idx = np.arange(n)
+    left = np.clip(idx - lo, 0, n)
+    right = np.clip(idx + hi + 1, 0, n)
+    return (c[:, right] - c[:, left]) / (right - left)
+
+
+def peaks(extra, inflow=4.0, outflow=6.02, form="count"):
+    """Peak discharge and its time at the inflow and outflow sections, and their ratio.
+
+    Returns {'smooth': {...}, 'raw': {...}} with keys peak_q_in, t_peak_in, peak_q_weir,
+    t_peak_weir, peak_ratio.  ``form`` chooses the count (default) or velocity measure.
+    """
+    secs = np.asarray(extra["q_sections"])
+    out = {}
+    for label, key in (("smooth", f"q_{form}_smooth"), ("raw", f"q_{form}")):
+        q = np.asarray(extra[key])
+        row = {}
+        for tag, X in (("in", inflow), ("weir", outflow)):
+            s = int(np.argmin(np.abs(secs - X)))
+            if abs(secs[s] - X) > 1e-9:
+                raise ValueError(f"no hydrograph section at x = {X} m; sections are "
+                                 f"{secs.tolist()}")
+            k = int(np.argmax(q[s]))
+            row[f"peak_q_{tag}"] = float(q[s, k])
+            row[f"t_peak_{tag}"] = float(extra["q_t"][k])
+        row["peak_ratio"] = (row["peak_q_weir"] / row["peak_q_in"]
+                             if row["peak_q_in"] > 0 else None)
+        out[label] = row
+    return out

@@ -1,0 +1,153 @@
+"""The paper's scene: a dam-break surge down a sloping channel into a pond behind a weir.
+
+Channel-aligned coordinates: x along the bed from the upstream end, y normal to it;
+gravity is (g sin theta, -g cos theta).  Defaults are the paper's (Section 3):
+
+- bed from x = 0 to ``length`` = 10 m, slope ``slope_deg`` = 10 degrees;
+- an end wall at x = 0, ``end_wall_height`` = 0.6 m;
+- a weir ``weir_height`` = 0.2 m high, upstream face at ``weir_x`` = 6.0 m,
+  ``weir_thickness`` = 0.1 m (not given in the paper), solid: wall particles on its
+  faces and crest, dummy particles inside;
+- the L-shaped block released at t = 0: 0.5 m x 0.4 m at the upstream end joined to
+  1.5 m x 0.2 m downstream of it;
+- with ``pond=True`` the pond behind the weir filled to the crest with a truly
+  horizontal surface: depth weir_height - (weir_x - x) tan theta;
+- water past ``x_end`` (default: the channel end) leaves the computation.
+
+Every dimension is rounded to the particle lattice (cells of size l0 whose centre lies
+inside the region); ``scene.info`` records the effective dimensions.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..params import Params, check_positive, check_range
+from ..scene import (assemble_scene, cells, fill_rectangle, estimate_count,
+                     check_particle_budget)
+
+#: Gauged sections of the paper's Figure 3 [m]: inflow (upstream of the pond), weir crest
+SECTIONS = (4.0, 6.02)
+SLOPE_RANGE = (0.0, 45.0)
+BLOCK, POND = 1, 2
+
+#: The class scene: the reduced resolution the lessons and the dashboard run.  Its 6.02 m
+#: hydrograph is checked against the full scene at the same l0 (see tests/test_weir.py).
+CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True)
+
+
+def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
+               length: float = 10.0, weir_x: float = 6.0, weir_height: float = 0.2,
+               weir_thickness: float = 0.1, end_wall_height: float = 0.6,
+               block=((0.5, 0.4), (1.5, 0.2)), x_end: float | None = None,
+               sections=SECTIONS, dt: float = 0.001, **params):
+    """Build the weir scene (see the module docstring).  Extra keywords go to `Params`.
+
+    ``block`` is a list of (length, height) parts laid one after another from x = 0.
+    ``dt`` defaults to the paper's 0.001 s.  Raises ``ValueError`` naming the parameter
+    for impossible inputs (slope outside [0, 45] degrees, a weir past the channel end, a
+    pond with weir_height <= 0, sections outside the channel, ...).
+    """
+    l0 = check_positive("l0", l0, 0.5)
+    slope = check_range("slope_deg", slope_deg, *SLOPE_RANGE)
+    length = check_positive("length", length, 1000.0)
+    weir_x = check_positive("weir_x", weir_x, 1000.0)
+    weir_height = check_range("weir_height", weir_height, 0.0, 100.0)
+    weir_thickness = check_positive("weir_thickness", weir_thickness, 100.0)
+    end_wall_height = check_positive("end_wall_height", end_wall_height, 100.0)
+    if not isinstance(pond, (bool, np.bool_)):
+        raise ValueError(f"pond={pond!r} must be True or False")
+    x_end = length if x_end is None else check_positive("x_end", x_end, 1000.0)
+    if x_end > length:
+        raise ValueError(f"x_end={x_end:g} m is past the channel end; x_end must be in "
+                         f"(0, length={length:g}]")
+    if weir_height > 0 and weir_x + weir_thickness > length:
+        raise ValueError(f"the weir (weir_x={weir_x:g} m, weir_thickness={weir_thickness:g} m)"
+                         f" lies past the channel end; weir_x must be in (0, "
+                         f"{length - weir_thickness:g}] for length={length:g} m")
+    if pond and weir_height <= 0:
+        raise ValueError(f"pond=True needs a weir to hold it: weir_height={weir_height:g} m "
+                         f"must be > 0 (or use pond=False)")
+    if weir_height > 0 and weir_height < l0:
+        raise ValueError(f"weir_height={weir_height:g} m is smaller than one particle "
+                         f"(l0={l0:g} m); weir_height must be 0 or at least l0")
+    sections = tuple(float(s) for s in sections)
+    for s in sections:
+        if not (0.0 < s < x_end):
+            raise ValueError(f"section x={s:g} m lies outside the computed channel; sections "
+                             f"must be in (0, x_end={x_end:g})")
+    block = [(check_positive("block length", a, 100.0), check_positive("block height", b, 100.0))
+             for a, b in block]
+    block_len = sum(a for a, _ in block)
+    if block_len > (weir_x if weir_height > 0 else x_end):
+        raise ValueError(f"the block ({block_len:g} m long) reaches past the weir at "
+                         f"weir_x={weir_x:g} m")
+    if max(b for _, b in block) > end_wall_height:
+        raise ValueError(f"the block is higher than the end wall (end_wall_height="
+                         f"{end_wall_height:g} m)")
+    for a, b in block:
+        if a < l0 or b < l0:
+            raise ValueError(f"l0={l0:g} m is larger than a part of the block ({a:g} m x "
+                             f"{b:g} m); l0 must be at most {min(a, b):g} m")
+
+    p = Params(l0=l0, dt=dt, **params)
+    t = 4 * l0
+    theta = math.radians(slope)
+    top = max(end_wall_height, weir_height) + 1.0
+    est = estimate_count(x_end * 4 * l0 + sum(a * b for a, b in block) +
+                         (weir_height ** 2 / max(math.tan(theta), 1e-3) if pond else 0.0) +
+                         end_wall_height * t, l0) + int(x_end / l0) * 4
+    check_particle_budget(est, l0, p.max_particles, "weir scene")
+
+    solids = [(-t, 0.0, -t, end_wall_height),          # end wall at the upstream end
+              (-t, x_end, -t, 0.0)]                     # the bed
+    has_weir = weir_height > 0 and weir_x < x_end
+    if has_weir:
+        solids.append((weir_x, min(weir_x + weir_thickness, x_end), 0.0, weir_height))
+
+    # the L-shaped block: parts side by side from x = 0
+    parts, x0 = [], 0.0
+    for a, b in block:
+        parts.append(fill_rectangle(x0, x0 + a, 0.0, b, l0))
+        x0 += a
+    block_pos = np.concatenate(parts)
+    fluid = [(block_pos, BLOCK)]
+    pond_info = {}
+    if pond and has_weir:
+        xs = cells(0.0, weir_x, l0)
+        reach = weir_height / math.tan(theta) if theta > 0 else weir_x
+        xs = xs[xs > max(weir_x - reach, block_len)]
+        pts = []
+        for x in xs:
+            depth = weir_height - (weir_x - x) * math.tan(theta)
+            ys = cells(0.0, weir_height, l0)
+            ys = ys[ys < depth]
+            pts.extend((x, y) for y in ys)
+        pond_pos = np.array(pts, dtype=float).reshape(-1, 2)
+        fluid.append((pond_pos, POND))
+        pond_info = dict(pond_start_x=float(weir_x - reach), pond_particles=len(pond_pos))
+
+    gravity_dir = (math.sin(theta), -math.cos(theta))
+    domain = (-t, x_end, -t, top + 1.0)
+    eff_h = len(cells(0.0, weir_height, l0)) * l0 if has_weir else 0.0
+    info = dict(slope_deg=slope, length=length, x_end=x_end, weir_x=weir_x,
+                weir_height=weir_height, weir_thickness=weir_thickness,
+                weir_height_effective=eff_h, end_wall_height=end_wall_height,
+                block=[list(b) for b in block], block_particles=len(block_pos), pond=bool(pond),
+                sections=list(sections), wall_face_x=0.0, **pond_info)
+    return assemble_scene("weir", fluid, solids, p, bbox=(0.0, x_end, 0.0, top),
+                          gravity_dir=gravity_dir, domain=domain, info=info,
+                          group_names={0: "solid", BLOCK: "block water", POND: "pond water"})
+
+
+def class_scene(slope_deg: float = 10.0, pond: bool = True, **changes):
+    """The class scene: `weir_surge` at the reduced resolution of `CLASS_SCENE`."""
+    kw = dict(CLASS_SCENE)
+    kw.update(changes)
+    return weir_surge(slope_deg=slope_deg, pond=pond, **kw)
+
+
+def register_cli(sub):
+    from ..weir_cli import add_parser
+    add_parser(sub)

@@ -1,0 +1,84 @@
+"""``python -m mps weir``: the paper's scene from the command line (Figures 2 and 3)."""
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+FIG2_TIMES = (1.10, 1.30, 1.50, 1.70, 1.90, 2.10, 2.30)
+
+
+def add_parser(sub):
+    p = sub.add_parser("weir", help="the paper's surge over a weir (hydrographs, snapshots)")
+    p.add_argument("--l0", type=float, default=0.02, help="particle size [m] (paper: 0.02)")
+    p.add_argument("--slope", type=float, default=10.0, help="bed slope [degrees], 0-45")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--pond", dest="pond", action="store_true", default=True,
+                   help="pond behind the weir filled to the crest (default)")
+    g.add_argument("--no-pond", dest="pond", action="store_false", help="no pond")
+    p.add_argument("--t-end", type=float, default=3.0, help="simulated time [s]")
+    p.add_argument("--dt", type=float, default=None, help="(maximum) time step [s]")
+    p.add_argument("--adaptive-dt", action="store_true", help="dt from the Courant limit")
+    p.add_argument("--idle-walls", action="store_true",
+                   help="walls far from water do no work")
+    p.add_argument("--x-end", type=float, default=None,
+                   help="compute only up to this x [m] (water past it leaves)")
+    p.add_argument("--backend", default="auto", help="numba, numpy or auto (default)")
+    p.add_argument("--cg-tol", type=float, default=None, dest="cg_tol")
+    p.add_argument("--source", default=None, help="PPE source: textbook (default) or mixed")
+    p.add_argument("--animate", action="store_true", help="also write animation.gif")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(builder=_weir)
+
+
+def _weir(args):
+    from .scenes.weir import weir_surge
+    from .hydrograph import peaks
+    from .cli import base_summary
+    kw = {}
+    if args.dt is not None:
+        kw["dt"] = args.dt
+    for name in ("cg_tol", "source"):
+        if getattr(args, name) is not None:
+            kw[name] = getattr(args, name)
+    scene = weir_surge(l0=args.l0, slope_deg=args.slope, pond=args.pond, x_end=args.x_end,
+                       adaptive_dt=args.adaptive_dt, idle_walls=args.idle_walls, **kw)
+    box = []
+
+    def summarise(result):
+        s = base_summary(result)
+        s["info"] = result.meta["info"]
+        if result.extra:
+            pk = peaks(result.extra)
+            s.update(pk["smooth"])
+            s["raw"] = pk["raw"]
+            s["velocity_form"] = peaks(result.extra, form="velocity")["smooth"]
+            s["volume_crossed_m2"] = {str(x): float(c.sum() * scene.l0 ** 2) for x, c in
+                                      zip(result.extra["q_sections"],
+                                          result.extra["q_crossings"])}
+        return s
+
+    plots = [("hydrograph.png", lambda path: _hydro_png(box[0], path)),
+             ("snapshots.png", lambda path: _snap_png(box[0], path))]
+    if args.animate:
+        plots.append(("animation.gif", lambda path: _gif(box[0], path)))
+    return scene, args.t_end, summarise, plots, box
+
+
+def _hydro_png(result, path):
+    from . import plotting
+    ax = plotting.plot_hydrograph(result)
+    return plotting.save(ax.figure, path)
+
+
+def _snap_png(result, path):
+    from . import plotting
+    fig = plotting.plot_snapshots(result, FIG2_TIMES)
+    return plotting.save(fig, path)
+
+
+def _gif(result, path):
+    from . import plotting
+    return plotting.animate(result, path)

@@ -1,0 +1,53 @@
+"""Shared test fixtures.
+
+Browser tests use Playwright's sync API driving the Debian Chromium at /usr/bin/chromium
+(Playwright cannot download its own browser here).  In CI (CI=true) a missing browser is
+an error, never a skip: `.ci/run` installs it.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import tempfile
+
+import pytest
+
+CHROMIUM = os.environ.get("MPS_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """A headless Chromium (Playwright Browser) for the whole session."""
+    if not os.path.exists(CHROMIUM):
+        msg = f"Chromium not found at {CHROMIUM}: apt-get install chromium (.ci/run does)"
+        if os.environ.get("CI"):
+            pytest.fail(msg)
+        pytest.skip(msg)
+    from playwright.sync_api import sync_playwright
+    profile = tempfile.mkdtemp(prefix="mps-chromium-")
+    with sync_playwright() as pw:
+        # Playwright gives every context a fresh profile; ``profile`` is only its scratch
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS,
+                               env={**os.environ, "HOME": profile})
+        yield b
+        b.close()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def artifacts_dir():
+    """Folder for test artifacts (screenshots): $MPS_ARTIFACTS or ./test-artifacts."""
+    d = os.environ.get("MPS_ARTIFACTS", os.path.join(os.getcwd(), "test-artifacts"))
+    os.makedirs(d, exist_ok=True)
+    return d
