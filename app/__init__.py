@@ -1,0 +1,1 @@
+"""Views on the MPS engine: the Voila dashboard (`app.dashboard`) and the web page (`app.web`)."""
