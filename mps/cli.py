@@ -136,7 +136,7 @@ def _hydrostatic(args):
 
     def pressure_png(path):
         r = result_box[0]
-        ref = scene.params.rho * scene.params.g * (args.height - scene.info["probe_point"][1])
+        ref = hydrostatic_errors(r)["reference_pa"]
         ax = plotting.plot_probe(r, ref)
         ax.set_title(f"still tank, H = {args.height:g} m, l0 = {scene.l0:g} m")
         return plotting.save(ax.figure, path)

@@ -80,16 +80,22 @@ def front_errors(t, front, a=MM_A, g=9.81):
 def hydrostatic_errors(result, t_from=None):
     """Time-mean and temporal spread of the probe pressure against rho g (H - y).
 
-    Uses the probe's samples after ``t_from`` (default: the second half of the run).
-    Errors are relative to the hydrostatic value at the probe point.
+    Uses the probe's samples after ``t_from`` (default: the second half of the run).  At
+    each sample the reference is the hydrostatic pressure at the mean height y of the
+    particles the probe averaged (pressure is linear in y, so that is the exact mean of the
+    hydrostatic field over them); errors are relative to the time-mean reference.
     """
     info = result.meta["info"]
     p = result.meta["params"]
     t = result.series["t"]
     t_from = t[-1] / 2 if t_from is None else t_from
-    m = t > t_from
-    ref = p["rho"] * p["g"] * (info["water_height"] - info["probe_point"][1])
+    m = (t > t_from) & (result.series["probe_n"] > 0)
+    if not m.any():
+        raise ValueError("the probe saw no water after t_from; nothing to compare")
+    ref_t = p["rho"] * p["g"] * (info["water_height"] - result.series["probe_y"][m])
     probe = result.series["probe_p"][m]
-    return dict(reference_pa=float(ref), mean_pa=float(probe.mean()),
+    ref = float(ref_t.mean())
+    return dict(reference_pa=ref, mean_pa=float(probe.mean()),
                 error_mean=float(probe.mean() / ref - 1.0),
-                error_std=float(probe.std() / ref), t_from=float(t_from))
+                error_std=float(np.std(probe - ref_t) / ref), t_from=float(t_from),
+                probe_y=float(result.series["probe_y"][m].mean()))

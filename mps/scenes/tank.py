@@ -41,15 +41,16 @@ def hydrostatic_tank(l0: float = 0.025, height: float = 0.5, width: float = 0.5,
                      dt: float | None = None, **params) -> "Scene":
     """Still water ``height`` deep in a tank ``width`` wide (walls 1.2 x height high).
 
-    A pressure probe sits at mid-width, 3 l0 above the bed (radius 2 l0): the reference is
-    the hydrostatic pressure rho g (height - y).  ``dt`` defaults to the textbook's 0.001 s
+    A pressure probe sits on the bed at mid-width (it averages the fluid particles within
+    2 l0 of (width/2, l0/2): the bottom two rows); the reference is the hydrostatic
+    pressure rho g (height - y) at the mean height y of the particles it averaged.  ``dt`` defaults to the textbook's 0.001 s
     at l0 = 0.025 m, scaled with l0.  Extra keywords go to `Params`.
     """
     l0 = check_positive("l0", l0, 1.0)
     height = check_positive("height", height, 100.0)
     width = check_positive("width", width, 100.0)
     p = Params(l0=l0, dt=dt if dt is not None else 0.04 * l0, **params)
-    probe = (width / 2, 3 * l0)
+    probe = (width / 2, 0.5 * l0)
     return _tank("hydrostatic", l0, width, 1.2 * height, [(0.0, width, 0.0, height)], p,
                  dict(water_height=height, probe_point=probe, probe_radius=2.0 * l0),
                  "hydrostatic tank")

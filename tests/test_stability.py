@@ -1,0 +1,50 @@
+"""A run that goes unstable stops with a message naming when, where and why, and the
+result recorded so far is kept."""
+import numpy as np
+import pytest
+
+from mps.errors import SimulationUnstable
+from mps.scenes import dam_break
+from mps.simulate import run
+from mps.step import State
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_nan_injected_into_one_velocity_is_named(backend):
+    scene = dam_break(l0=0.05)
+    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n), scene.kind.copy())
+    st.vel[17, 0] = np.nan
+    with pytest.raises(SimulationUnstable, match="particle 17") as e:
+        run(scene, 0.1, backend=backend, state=st)
+    assert e.value.reason == "nan" and e.value.particle == 17 and e.value.step == 0
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_pressure_solve_capped_at_too_few_iterations(backend):
+    scene = dam_break(l0=0.05, cg_maxiter=3)
+    with pytest.raises(SimulationUnstable, match=r"step 1\b.*did not converge") as e:
+        run(scene, 0.1, backend=backend)
+    assert e.value.reason == "pressure-solve"
+    assert e.value.result is not None and e.value.result.meta["status"] == "unstable"
+
+
+def test_time_step_far_past_courant_limit_stops_with_partial_result():
+    scene = dam_break(l0=0.05, dt=0.05)
+    with pytest.raises(SimulationUnstable) as e:
+        run(scene, 5.0, backend="numba")
+    err = e.value
+    assert err.reason in ("courant", "through-wall", "nan")
+    assert "t=" in str(err) and err.particle is not None
+    r = err.result
+    assert r.meta["steps"] == err.step - 1
+    assert all(np.all(np.isfinite(v)) for v in r.series.values())
+
+
+def test_adaptive_dt_keeps_the_courant_number_at_its_target():
+    scene = dam_break(l0=0.05, dt=0.02, adaptive_dt=True, courant=0.2)
+    r = run(scene, 0.5, backend="numba")
+    assert r.meta["status"] == "ok"
+    # dt is chosen from |u| + g dt at the start of a step; the step's end can exceed 0.2
+    # only by what pressure adds within one step
+    assert r.series["courant"].max() < 0.4
+    assert r.series["dt"][1:].min() < 0.02
