@@ -1,0 +1,292 @@
+"""A small semi-implicit MPS step built from the exercise functions (lesson 07).
+
+The exercises (``lessons/exercises/ex06_predict.py``, ``ex07_pressure.py``,
+``ex08_correct.py``) are written for a cloud in which *every particle is fluid* and every
+pair counts.  This module strings them together into the textbook's step, exactly in the
+order of `mps.step.step`, so that a student can run a whole simulation with their own
+code and compare it with the engine:
+
+    1-2. ``predict``   Eq. (2) without pressure:  u* = u + dt (nu lap u + g),  r* = r + dt u*
+    3.   collision     the engine's `mps.step.collision` (not an exercise)
+    5-8. ``pressure``  Eq. (8) at r*:  P = 0 on the free surface, the Poisson system inside
+    9.   P >= 0        the engine's `mps.pressure.clip_negative`
+    10.  ``correct``   Eq. (3) with P-hat:  u = u* - dt/rho grad P,  r = r* + dt (u - u*)
+    11.  outflow       fluid that left the scene's domain is dropped (becomes a ghost)
+
+Walls: the simplification
+-------------------------
+The exercise functions know only fluid.  A scene with walls (e.g. the textbook dam break,
+`mps.scenes.dam_break`) is run by handing them *every* particle -- water, wall and dummy
+alike -- and then putting the solid particles back where they were, at rest, after each
+stage.  So a wall is "water that is not allowed to move":
+
+- in the viscous term the walls count with zero velocity, exactly as in the engine;
+- in the number density the wall and dummy layers complete the water's neighbourhood,
+  exactly as in the engine;
+- in the pressure equation every solid particle takes a row, like water.  The outermost
+  solid layer has too few neighbours and becomes a "free surface" (P = 0), so the wall
+  pressure falls to zero across the solid instead of the engine's treatment (walls take
+  a row, dummies take none and are left out of the sums -- a Neumann wall).  The pressure
+  the water feels from the wall is therefore a little lower, and the water presses a
+  little harder into the wall layer; the flow is close to the engine's (lesson 07
+  compares the two), not equal to it.
+- the engine's artificial compressibility term is not in the exercise (Eq. (8) as
+  printed), and the exercise ``pressure`` is solved densely: keep teaching scenes small
+  (a few hundred to about a thousand particles).
+
+With no walls at all (every particle fluid) and ``compressibility=0`` in the parameters,
+`teaching_step` with the reference functions is the engine's `mps.step.step` (dense
+solver) to rounding: tests/test_teaching.py checks that.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from .errors import SimulationUnstable
+from .gauges import default_gauges
+from .neighbors import neighbor_pairs
+from .params import Params, check_positive
+from .pressure import clip_negative
+from .result import Result
+from .scene import FLUID, WALL, GHOST
+from .step import Constants, collision
+
+#: the exercise modules and the function each one provides
+EXERCISES = {"predict": "ex06_predict", "pressure": "ex07_pressure", "correct": "ex08_correct"}
+
+
+class Functions(NamedTuple):
+    """The three exercise functions a step is built from (exercise signatures)."""
+    predict: Callable
+    pressure: Callable
+    correct: Callable
+
+
+def reference_functions() -> Functions:
+    """The reference solutions (`mps.reference`): the default of every function here."""
+    from . import reference
+    return Functions(reference.predict, reference.pressure, reference.correct)
+
+
+def functions(predict=None, pressure=None, correct=None) -> Functions:
+    """A `Functions` with some of the three replaced; the others are the reference's."""
+    ref = reference_functions()
+    return Functions(predict or ref.predict, pressure or ref.pressure, correct or ref.correct)
+
+
+def load_module(folder, module: str):
+    """Import ``module`` (e.g. ``"ex06_predict"``) fresh from ``folder``.
+
+    The folder is put at the front of ``sys.path`` while it loads, so a student's module may
+    import its neighbours (ex06 may use ex05's ``laplacian``).  A fresh import each call:
+    edit the file, call again, get the new code.
+    """
+    folder = Path(folder).resolve()
+    path = folder / f"{module}.py"
+    if not path.is_file():
+        raise ValueError(f"folder={str(folder)!r} has no {module}.py")
+    for name in [m for m in sys.modules if m.startswith("ex0") or m.startswith("ex1")]:
+        mod = sys.modules[name]
+        if getattr(mod, "__file__", None) and Path(mod.__file__).resolve().parent == folder:
+            del sys.modules[name]          # let neighbours be imported fresh as well
+    sys.path.insert(0, str(folder))
+    try:
+        spec = importlib.util.spec_from_file_location(module, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[module] = mod
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(folder))
+    return mod
+
+
+def student_functions(folder, use=("predict", "pressure", "correct")) -> Functions:
+    """The student's functions from ``folder`` for the stages named in ``use``; the
+    reference's for the others (so ex06 can be tried before ex07 is written)."""
+    unknown = set(use) - set(EXERCISES)
+    if unknown:
+        raise ValueError(f"use={sorted(unknown)} is not known; use may name "
+                         f"{', '.join(EXERCISES)}")
+    chosen = {name: getattr(load_module(folder, EXERCISES[name]), name) for name in use}
+    return functions(**chosen)
+
+
+class StepInfo(NamedTuple):
+    """What one teaching step did."""
+    courant: float        # max |u| dt / l0 over the fluid at the end of the step
+    p_max: float          # largest pressure after clipping [Pa]
+    n_surface: int        # particles with P = 0 after the solve (surface or clipped)
+    n_collisions: int     # particle pairs closer than the collision distance
+
+
+def teaching_step(pos, vel, dt, *, funcs: Functions | None = None, params: Params | None = None,
+                  solid=None, gravity=None):
+    """One semi-implicit step of the particles ``pos``, ``vel`` ((N, 2) arrays) by ``dt``.
+
+    ``funcs`` are the exercise functions (default: the reference solutions);
+    ``params`` the run parameters (default `Params()`: nu, rho, beta, gamma, the radii and
+    the collision model are read from it; l0 sets the lattice constants n0 and lambda0);
+    ``solid`` a boolean (N,) mask of wall and dummy particles, which are put back at rest
+    where they were after every stage (default: none, every particle is water);
+    ``gravity`` the acceleration vector [m/s^2] (default (0, -params.g)).
+
+    Returns (pos, vel, p, StepInfo); the inputs are not changed.
+    """
+    funcs = reference_functions() if funcs is None else funcs
+    params = Params() if params is None else params
+    dt = check_positive("dt", dt, 0.1)
+    pos0 = np.array(pos, dtype=float)
+    vel0 = np.array(vel, dtype=float)
+    n = len(pos0)
+    if pos0.shape != (n, 2) or vel0.shape != (n, 2):
+        raise ValueError(f"pos and vel must both have shape (N, 2); got {pos0.shape} and "
+                         f"{vel0.shape}")
+    solid = np.zeros(n, dtype=bool) if solid is None else np.asarray(solid, dtype=bool)
+    if solid.shape != (n,):
+        raise ValueError(f"solid must be a boolean mask of shape ({n},), got {solid.shape}")
+    g = np.array([0.0, -params.g] if gravity is None else gravity, dtype=float)
+    c = Constants.of(params)
+    fluid = ~solid
+
+    def hold_walls(p, v):
+        """Undo whatever a stage did to the solid particles."""
+        p, v = np.array(p, dtype=float), np.array(v, dtype=float)
+        p[solid], v[solid] = pos0[solid], 0.0
+        return p, v
+
+    # 1-2. viscosity and gravity -> u*, r*  (exercise 06)
+    pos_s, vel_s = hold_walls(*funcs.predict(pos0, vel0, dt, params.nu, g, params.re_lap,
+                                             c.n0_lap, c.lambda0))
+    # 3. collisions at r* (the engine's model; walls are not moved by it)
+    kind = np.where(fluid, FLUID, WALL).astype(np.int8)
+    close = neighbor_pairs(pos_s, params.collision_distance)
+    pos_s, vel_s = collision(close, pos_s, vel_s, kind, params.restitution, dt)
+    # 5-8. the pressure Poisson equation at r*  (exercise 07), then 9. P >= 0
+    p = np.asarray(funcs.pressure(pos_s, dt, params.rho, params.beta, params.re_n, c.n0_n,
+                                  params.re_lap, c.n0_lap, c.lambda0, params.gamma),
+                   dtype=float)
+    if p.shape != (n,):
+        raise ValueError(f"pressure() returned shape {p.shape}; it must return one value per "
+                         f"particle, shape ({n},)")
+    p = clip_negative(p)
+    # 10. pressure gradient corrects u*, r*  (exercise 08)
+    pos1, vel1 = hold_walls(*funcs.correct(pos_s, vel_s, p, dt, params.rho, params.re_n,
+                                           c.n0_n))
+    speed = np.hypot(vel1[fluid, 0], vel1[fluid, 1])
+    umax = float(speed.max()) if speed.size else 0.0
+    info = StepInfo(umax * dt / params.l0, float(p.max()) if n else 0.0,
+                    int(np.sum(p == 0.0)), len(close.i) // 2)
+    return pos1, vel1, p, info
+
+
+def run_teaching(scene, t_end: float, *, funcs: Functions | None = None, params=None,
+                 snapshot_interval: float = 0.02, gauges=None, progress=None) -> Result:
+    """Run ``scene`` (an `mps.scene.Scene`) to ``t_end`` [s] with `teaching_step`.
+
+    The same `Result` as `mps.simulate.run` (snapshots, the scene's gauges such as the
+    surge front, meta), so `mps.plotting` draws it.  Stops with `SimulationUnstable`
+    (holding the result so far) when a position becomes NaN or the Courant number passes
+    ``params.courant_stop``.  ``progress(t, t_end, step, wall_seconds)`` is called after
+    every step.  Dummy particles are handed to the functions like walls (see the module
+    docstring); fluid that leaves ``scene.domain`` becomes a ghost and drops out.
+    """
+    params = scene.params if params is None else params
+    t_end = check_positive("t_end", t_end, 100.0)
+    snapshot_interval = check_positive("snapshot_interval", snapshot_interval, 100.0)
+    funcs = reference_functions() if funcs is None else funcs
+    gravity = np.asarray(scene.gravity_dir, dtype=float) * params.g
+    gauges = default_gauges(scene, t_end) if gauges is None else list(gauges)
+    dt = params.dt
+    steps = int(np.ceil(t_end / dt - 1e-9))
+
+    state = SimpleNamespace(pos=scene.pos.astype(float).copy(),     # what gauges read
+                            vel=scene.vel.astype(float).copy(), p=np.zeros(scene.n),
+                            kind=scene.kind.astype(np.int8).copy())
+    series = {"t": [], "courant": [], "p_max": [], "n_collisions": []}
+    snaps = {"t": [], "pos": [], "vel": [], "p": [], "kind": []}
+
+    def record(t, info):
+        series["t"].append(t)
+        for k, v in zip(("courant", "p_max", "n_collisions"), (info.courant, info.p_max,
+                                                               info.n_collisions)):
+            series[k].append(v)
+        for gauge in gauges:
+            gauge.record(t, state)
+
+    def snapshot(t):
+        snaps["t"].append(t)
+        for k in ("pos", "vel", "p"):
+            snaps[k].append(getattr(state, k).astype(np.float32))
+        snaps["kind"].append(state.kind.copy())
+
+    wall0 = time.perf_counter()
+
+    def result(status, message=""):
+        out = {k: np.asarray(v) for k, v in series.items()}
+        for gauge in gauges:
+            out.update(gauge.series())
+        extra = {}
+        for gauge in gauges:
+            if hasattr(gauge, "extra"):
+                extra.update(gauge.extra())
+        wall = time.perf_counter() - wall0
+        meta = dict(scene=scene.name, info=scene.info, params=params.to_dict(),
+                    backend="teaching", solver="exercise", n_particles=scene.counts(),
+                    steps=len(series["t"]) - 1, t_end=t_end,
+                    t_reached=series["t"][-1], wall_seconds=wall, compile_seconds=0.0,
+                    particle_steps_per_second=(len(series["t"]) - 1) * scene.n / wall
+                    if wall > 0 else 0.0, status=status, message=message, warnings=[],
+                    group_names={str(k): v for k, v in scene.group_names.items()},
+                    gravity_dir=list(scene.gravity_dir), domain=list(scene.domain),
+                    functions={k: f"{getattr(f, '__module__', '?')}."
+                                  f"{getattr(f, '__name__', '?')}"
+                               for k, f in funcs._asdict().items()})
+        return Result(meta=meta, series=out, snapshots={k: np.asarray(v)
+                                                         for k, v in snaps.items()},
+                      static={"group": scene.group.copy(), "kind0": scene.kind.copy()},
+                      extra=extra)
+
+    record(0.0, StepInfo(0.0, 0.0, 0, 0))
+    snapshot(0.0)
+    next_snap = snapshot_interval
+    x0, x1, y0, y1 = scene.domain
+    for k in range(1, steps + 1):
+        t = k * dt
+        live = state.kind != GHOST
+        pos, vel, p, info = teaching_step(state.pos[live], state.vel[live], dt, funcs=funcs,
+                                          params=params, solid=state.kind[live] != FLUID,
+                                          gravity=gravity)
+        state.pos[live], state.vel[live], state.p[live] = pos, vel, p
+        bad = live & ~(np.isfinite(state.pos).all(axis=1) & np.isfinite(state.vel).all(axis=1))
+        if bad.any():
+            i = int(np.argmax(bad))
+            msg = (f"run unstable at t={t:.4f} s, step {k}, particle {i}: a position or "
+                   f"velocity became NaN or infinite")
+            raise SimulationUnstable(msg, t=t, step=k, particle=i, reason="nan",
+                                     result=result("unstable", msg))
+        if info.courant > params.courant_stop:
+            speed = np.where(live & (state.kind == FLUID), np.hypot(*state.vel.T), -1.0)
+            i = int(np.argmax(speed))
+            msg = (f"run unstable at t={t:.4f} s, step {k}, particle {i}: Courant number "
+                   f"{info.courant:.3g} exceeds courant_stop={params.courant_stop:g} "
+                   f"(dt={dt:g} s, l0={params.l0:g} m): use a smaller dt")
+            raise SimulationUnstable(msg, t=t, step=k, particle=i, reason="courant",
+                                     result=result("unstable", msg))
+        x, y = state.pos[:, 0], state.pos[:, 1]
+        out = (state.kind == FLUID) & ((x < x0) | (x > x1) | (y < y0) | (y > y1))
+        state.kind[out] = GHOST
+        state.p[out] = 0.0
+        record(t, info)
+        if t >= next_snap - 1e-9:
+            snapshot(t)
+            next_snap += snapshot_interval
+        if progress is not None:
+            progress(t, t_end, k, time.perf_counter() - wall0)
+    return result("ok")

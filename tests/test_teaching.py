@@ -1,0 +1,151 @@
+"""mps.teaching: the semi-implicit step built from the exercise functions (lesson 07).
+
+The exercise functions are the reference solutions (mps.reference) unless a test says
+otherwise.  Runtime: a few seconds (the dam-break comparison is the longest, ~5 s).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mps import step as stp
+from mps.errors import SimulationUnstable
+from mps.params import Params
+from mps.scene import FLUID
+from mps.scenes import dam_break
+from mps.teaching import (Functions, functions, reference_functions, run_teaching,
+                          student_functions, teaching_step)
+
+
+def water_patch(nx=14, ny=10, l0=0.02, jitter=0.1, seed=0):
+    """A lattice patch of water, every particle nudged by up to ``jitter`` l0, moving."""
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.arange(nx) * l0, np.arange(ny) * l0, indexing="ij")
+    pos = np.column_stack([gx.ravel(), gy.ravel()])
+    pos += rng.uniform(-jitter, jitter, pos.shape) * l0
+    vel = rng.normal(0.0, 0.05, pos.shape)
+    return pos, vel
+
+
+def test_all_fluid_step_is_the_engine_step():
+    """With every particle fluid, no compressibility term and the dense solver, the
+    teaching step with the reference functions and mps.step.step are the same algorithm
+    (same stages, same order), so they must agree to rounding: 1e-9 relative."""
+    l0 = 0.02
+    params = Params(l0=l0, dt=0.002, compressibility=0.0)
+    pos, vel = water_patch(l0=l0)
+    g = np.array([0.0, -params.g])
+    state = stp.State(pos.copy(), vel.copy(), np.zeros(len(pos)),
+                      np.full(len(pos), FLUID, np.int8))
+    inf = float("inf")
+    ref, _ = stp.step(state, params, stp.Constants.of(params), g, (-inf, inf, -inf, inf),
+                      params.dt, solver="dense")
+    p_pos, p_vel, p, info = teaching_step(pos, vel, params.dt, params=params, gravity=g)
+    assert ref.p.max() > 1.0, "the patch should build up pressure (the test needs it)"
+    np.testing.assert_allclose(p, ref.p, rtol=1e-9, atol=1e-9 * ref.p.max())
+    np.testing.assert_allclose(p_vel, ref.vel, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(p_pos, ref.pos, rtol=1e-12, atol=1e-14)
+    assert info.p_max == pytest.approx(ref.p.max(), rel=1e-9)
+
+
+def test_inputs_not_changed_and_walls_held():
+    """Solid particles end where they were, at rest; the caller's arrays are untouched."""
+    scene = dam_break("textbook")
+    pos, vel = scene.pos.copy(), scene.vel.copy()
+    vel[scene.kind == FLUID] = [0.3, -0.1]
+    vel0 = vel.copy()
+    solid = scene.kind != FLUID
+    new_pos, new_vel, p, _ = teaching_step(pos, vel, 0.001, params=scene.params, solid=solid)
+    assert np.array_equal(pos, scene.pos) and np.array_equal(vel, vel0)
+    assert np.array_equal(new_pos[solid], pos[solid])
+    assert not new_vel[solid].any()
+    assert np.all(new_pos[~solid] != pos[~solid])        # the water did move
+    assert (p >= 0).all()                                 # step 9: P >= 0
+
+
+def test_dam_break_front_follows_the_engine():
+    """The textbook dam break run with the exercise functions against the engine (numba).
+
+    The two differ only in how walls enter the pressure equation (see mps.teaching's
+    docstring), which changes the wall pressure, not the gravity-driven collapse: by
+    t = 0.2 s the front (about 0.6 m from the wall) must agree within one particle size
+    l0 = 0.025 m, and it must really have moved (more than 0.25 m past its start).
+    """
+    from mps.simulate import run
+    scene = dam_break("textbook")
+    mine = run_teaching(scene, 0.2, snapshot_interval=0.1)
+    engine = run(scene, 0.2, backend="numba", snapshot_interval=0.1)
+    front_mine, front_engine = mine.series["front"][-1], engine.series["front"][-1]
+    assert front_engine > 0.25 + 0.25
+    assert abs(front_mine - front_engine) < scene.l0, (front_mine, front_engine)
+    assert mine.meta["status"] == "ok" and mine.meta["steps"] == 200
+    assert mine.snapshots["pos"].shape == (3, scene.n, 2)
+    assert mine.meta["functions"]["pressure"] == "mps.reference.pressure"
+
+
+def test_the_given_functions_are_the_ones_used():
+    """A predict that forgets gravity leaves a resting patch at rest; the reference's
+    predict makes it fall (the step really calls the functions it is given)."""
+    ref = reference_functions()
+
+    def no_gravity(pos, vel, dt, nu, g, re, n0, lam):
+        return ref.predict(pos, vel, dt, nu, np.zeros(2), re, n0, lam)
+
+    pos, _ = water_patch(jitter=0.0)
+    vel = np.zeros_like(pos)
+    params = Params(l0=0.02)
+    _, v_ref, _, _ = teaching_step(pos, vel, 0.001, params=params)
+    _, v_no, _, _ = teaching_step(pos, vel, 0.001, params=params,
+                                  funcs=functions(predict=no_gravity))
+    assert v_ref[:, 1].mean() < -0.5 * params.g * 0.001
+    assert np.abs(v_no).max() < 1e-12
+
+
+def test_student_functions_from_a_folder(tmp_path):
+    """A student's folder: ex06 imports a helper of its own; the unnamed stages fall back
+    to the reference.  Editing the file and loading again gives the new code."""
+    (tmp_path / "ex05_laplacian.py").write_text(
+        "from mps.reference import laplacian\n")
+    (tmp_path / "ex06_predict.py").write_text(
+        "import numpy as np\nfrom ex05_laplacian import laplacian\n"
+        "def predict(pos, vel, dt, nu, g, re, n0, lam):\n"
+        "    v = vel + dt * (nu * laplacian(pos, vel, re, n0, lam) + np.asarray(g))\n"
+        "    return pos + dt * v, v\n")
+    f = student_functions(tmp_path, use=("predict",))
+    assert isinstance(f, Functions) and f.predict.__module__ == "ex06_predict"
+    assert f.pressure is reference_functions().pressure
+    pos, vel = water_patch()
+    args = (pos, vel, 0.001, 1e-6, np.array([0.0, -9.81]), 0.062, 18.97, 2.45 * 0.02 ** 2)
+    for a, b in zip(f.predict(*args), reference_functions().predict(*args)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+    (tmp_path / "ex06_predict.py").write_text(
+        "def predict(pos, vel, dt, nu, g, re, n0, lam):\n    return pos, vel * 0 + 7.0\n")
+    assert student_functions(tmp_path, use=("predict",)).predict(*args)[1][0, 0] == 7.0
+    with pytest.raises(ValueError, match="use"):
+        student_functions(tmp_path, use=("gradient",))
+    with pytest.raises(ValueError, match="ex07_pressure"):
+        student_functions(tmp_path, use=("pressure",))
+
+
+def test_too_large_dt_stops_with_the_result_so_far():
+    """dt = 0.02 s at l0 = 0.025 m: the falling water passes Courant number 1 within a few
+    steps (|u| ~ g k dt); the run must stop with SimulationUnstable carrying its result."""
+    scene = dam_break("textbook", dt=0.02)
+    with pytest.raises(SimulationUnstable) as err:
+        run_teaching(scene, 1.0)
+    e = err.value
+    assert e.reason in ("courant", "nan") and e.step < 20
+    assert e.result is not None and e.result.meta["status"] == "unstable"
+    assert len(e.result.series["t"]) == e.step          # steps 0 .. step-1 recorded
+
+
+def test_bad_input():
+    pos, vel = water_patch()
+    with pytest.raises(ValueError, match="dt"):
+        teaching_step(pos, vel, 0.0)
+    with pytest.raises(ValueError, match="solid"):
+        teaching_step(pos, vel, 0.001, solid=np.zeros(3, bool))
+    with pytest.raises(ValueError, match="shape"):
+        teaching_step(pos, vel[:-1], 0.001)
+    with pytest.raises(ValueError, match="t_end"):
+        run_teaching(dam_break("textbook"), -1.0)
