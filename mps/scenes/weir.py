@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..params import Params, check_positive, check_range
-from ..scene import (assemble_scene, cells, fill_rectangle, estimate_count,
+from ..scene import (assemble_scene, cells, estimate_count,
                      check_particle_budget)
 
 #: Gauged sections of the paper's Figure 3 [m]: inflow (upstream of the pond), weir crest
@@ -44,7 +44,8 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
                sections=SECTIONS, dt: float = 0.001, **params):
     """Build the weir scene (see the module docstring).  Extra keywords go to `Params`.
 
-    ``block`` is a list of (length, height) parts laid one after another from x = 0.
+    ``block`` is a list of (length, height) parts laid one after another from x = 0
+    (empty: no surge, e.g. a still pond).
     ``dt`` defaults to the paper's 0.001 s.  Raises ``ValueError`` naming the parameter
     for impossible inputs (slope outside [0, 45] degrees, a weir past the channel end, a
     pond with weir_height <= 0, sections outside the channel, ...).
@@ -78,12 +79,12 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
             raise ValueError(f"section x={s:g} m lies outside the computed channel; sections "
                              f"must be in (0, x_end={x_end:g})")
     block = [(check_positive("block length", a, 100.0), check_positive("block height", b, 100.0))
-             for a, b in block]
+             for a, b in (block or ())]
     block_len = sum(a for a, _ in block)
     if block_len > (weir_x if weir_height > 0 else x_end):
         raise ValueError(f"the block ({block_len:g} m long) reaches past the weir at "
                          f"weir_x={weir_x:g} m")
-    if max(b for _, b in block) > end_wall_height:
+    if block and max(b for _, b in block) > end_wall_height:
         raise ValueError(f"the block is higher than the end wall (end_wall_height="
                          f"{end_wall_height:g} m)")
     for a, b in block:
@@ -106,12 +107,18 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
     if has_weir:
         solids.append((weir_x, min(weir_x + weir_thickness, x_end), 0.0, weir_height))
 
-    # the L-shaped block: parts side by side from x = 0
+    # the L-shaped block: parts side by side from x = 0, filled on the scene's one lattice
+    # (cell centres (i + 1/2) l0; a cell belongs to the part its centre falls in)
     parts, x0 = [], 0.0
     for a, b in block:
-        parts.append(fill_rectangle(x0, x0 + a, 0.0, b, l0))
+        xs = (np.arange(int(math.floor(x0 / l0 + 1e-9)), int(math.floor((x0 + a) / l0 - 1e-9) + 1))
+              + 0.5) * l0
+        xs = xs[(xs >= x0 - 1e-9 * l0) & (xs < x0 + a - 1e-9 * l0)]
+        ys = cells(0.0, b, l0)
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        parts.append(np.column_stack([gx.ravel(), gy.ravel()]))
         x0 += a
-    block_pos = np.concatenate(parts)
+    block_pos = np.concatenate(parts) if parts else np.zeros((0, 2))
     fluid = [(block_pos, BLOCK)]
     pond_info = {}
     if pond and has_weir:

@@ -1,0 +1,100 @@
+"""The paper's weir scene: geometry and particle counts, outflow, the command line."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mps.result import Result
+from mps.scene import FLUID, WALL, DUMMY
+from mps.scenes.weir import weir_surge, class_scene, BLOCK, POND
+from mps.simulate import run
+
+
+@pytest.fixture(scope="module")
+def paper_scene():
+    return weir_surge()          # l0 = 0.02, 10 degrees, pond
+
+
+def test_block_count_follows_from_its_area(paper_scene):
+    # 0.5 x 0.4 + 1.5 x 0.2 = 0.5 m^2 at l0^2 = 4e-4 m^2: exactly 1,250 particles
+    assert np.sum(paper_scene.group == BLOCK) == round((0.5 * 0.4 + 1.5 * 0.2) / 0.02 ** 2) == 1250
+
+
+def test_pond_count_follows_from_its_area(paper_scene):
+    # a triangle 0.2 m high reaching 0.2 / tan(10 deg) = 1.134 m upstream: 0.1134 m^2, i.e.
+    # 283.6 particles.  The sloping surface is a staircase on the lattice: each of its ~57
+    # columns is off by a fraction of a cell (uniform in +-0.5), a sum with sigma ~ 2.2
+    # particles, so 2% (5.7 particles) is a 2.6 sigma bound.
+    area = 0.5 * 0.2 * 0.2 / math.tan(math.radians(10))
+    n = np.sum(paper_scene.group == POND)
+    assert n == pytest.approx(area / 0.02 ** 2, rel=0.02)
+    pond = paper_scene.pos[paper_scene.group == POND]
+    # a truly horizontal surface: depth 0.2 - (6.0 - x) tan(10 deg), nowhere above it
+    depth = 0.2 - (6.0 - pond[:, 0]) * math.tan(math.radians(10))
+    assert np.all(pond[:, 1] < depth) and pond[:, 0].min() > 6.0 - 0.2 / math.tan(
+        math.radians(10)) - 0.02
+    assert pond[:, 0].max() < 6.0
+
+
+def test_walls_bed_and_weir(paper_scene):
+    s = paper_scene
+    wall, dummy = s.pos[s.kind == WALL], s.pos[s.kind == DUMMY]
+    # two wall layers under the bed along its length (500 cells), except under the middle
+    # of the weir, where the bed is more than two cells from open water (it is dummy there:
+    # the weir's 5 columns at l0 = 0.02 leave the central one 3 cells from the open faces)
+    bed = wall[(wall[:, 1] < 0) & (wall[:, 0] > 0) & (wall[:, 0] < 10)]
+    assert len(bed) == 2 * (500 - 1)
+    # the weir: wall particles on its faces and crest, dummies inside, crest at 0.2 m
+    weir = (s.pos[:, 0] > 6.0) & (s.pos[:, 0] < 6.1) & (s.pos[:, 1] > 0)
+    assert s.pos[weir & (s.kind == WALL), 1].max() == pytest.approx(0.19)
+    assert np.sum(weir & (s.kind == DUMMY)) == 10 * 1         # 5 columns: 2 + 1 + 2
+    # gravity along the bed: (g sin 10, -g cos 10)
+    assert s.gravity_dir == pytest.approx((math.sin(math.radians(10)), -math.cos(math.radians(10))))
+    assert s.counts()["fluid"] == np.sum(s.group > 0)
+
+
+def test_no_pond_and_slope_switches():
+    a = weir_surge(l0=0.04, pond=False)
+    # at l0 = 0.04 the 0.5 m part is 12.5 cells long: the lattice gives it 12 columns (the
+    # cell whose centre is on the joint belongs to the lower part), so the count is the
+    # area's 312.5 within one column of the tall part (10 particles)
+    assert np.sum(a.group == POND) == 0
+    assert abs(np.sum(a.group == BLOCK) - 0.5 / 0.04 ** 2) <= 0.4 / 0.04
+    xs = np.unique(np.round(a.pos[a.group == BLOCK, 0] / 0.04 - 0.5, 9))
+    assert np.all(xs == np.arange(len(xs)))                     # one lattice, no gap
+    b = weir_surge(l0=0.04, slope_deg=20.0)
+    # a steeper bed: the horizontal pond surface reaches less far upstream
+    assert np.sum(b.group == POND) < np.sum(weir_surge(l0=0.04).group == POND)
+
+
+def test_water_past_the_end_leaves_the_computation():
+    scene = weir_surge(l0=0.05, x_end=2.5, pond=False, weir_height=0.0, sections=(1.0, 2.0))
+    r = run(scene, 1.5, backend="numba")
+    n_ghost = r.series["n_ghost"]
+    assert n_ghost[-1] > 0
+    assert np.all(np.diff(n_ghost) >= 0)
+    assert np.all(r.series["n_fluid"] + n_ghost == scene.counts()["fluid"])
+    last = r.snapshots["pos"][-1][r.snapshots["kind"][-1] == FLUID]
+    assert last[:, 0].max() <= 2.5
+
+
+def test_cli_weir_writes_everything(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "mps", "weir", "--l0", "0.05", "--t-end", "1.2",
+                          "--x-end", "7.0", "--animate", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("peak_q_in", "peak_q_weir", "t_peak_in", "t_peak_weir", "peak_ratio", "raw",
+                "params", "n_particles", "steps", "wall_seconds", "particle_steps_per_second"):
+        assert key in s, key
+    assert set(s["raw"]) >= {"peak_q_in", "peak_q_weir", "peak_ratio"}
+    for f in ("hydrograph.png", "snapshots.png", "animation.gif", "result.npz"):
+        assert (tmp_path / f).stat().st_size > 1000, f
+    r = Result.load(tmp_path / "result.npz")
+    assert r.extra["q_count"].shape == (2, 60)
+    # volume closure: what crossed 4.0 m is what the crossing counts say, in m^2
+    assert s["volume_crossed_m2"]["4.0"] == pytest.approx(
+        r.extra["q_crossings"][0].sum() * 0.05 ** 2)
