@@ -50,7 +50,9 @@ def test_walls_bed_and_weir(paper_scene):
     # the weir: wall particles on its faces and crest, dummies inside, crest at 0.2 m
     weir = (s.pos[:, 0] > 6.0) & (s.pos[:, 0] < 6.1) & (s.pos[:, 1] > 0)
     assert s.pos[weir & (s.kind == WALL), 1].max() == pytest.approx(0.19)
-    assert np.sum(weir & (s.kind == DUMMY)) == 10 * 1         # 5 columns: 2 + 1 + 2
+    # 5 columns (2 wall + 1 dummy + 2 wall) x 10 rows; the central column is dummy below
+    # the two wall layers of the crest: 10 - 2 = 8 dummies
+    assert np.sum(weir & (s.kind == DUMMY)) == 8
     # gravity along the bed: (g sin 10, -g cos 10)
     assert s.gravity_dir == pytest.approx((math.sin(math.radians(10)), -math.cos(math.radians(10))))
     assert s.counts()["fluid"] == np.sum(s.group > 0)
