@@ -1,0 +1,356 @@
+"""``python -m app.web build``: runtime, explore bundle and page files into one folder.
+
+1. The pinned runtime (`app.web.RUNTIME`) is fetched with ``npm pack NAME@VERSION`` into
+   ``app/web/_runtime/`` (skipped when it is already there) and the files the page needs
+   are copied to ``OUT/pyscript/`` and ``OUT/pyodide/``.
+2. The explore bundle ``OUT/explore.bin``: the class scene
+   (`mps.scenes.weir.class_scene`) for pond on/off x the slope grid, run by the engine
+   (numba when installed).  Each run is cached in ``OUT/cache/`` (or ``--cache``) under a
+   key of its parameters and a hash of the engine's source, written atomically, so
+   rebuilding is quick and two builds may share a cache.
+3. ``OUT/live.zip``: the engine's numpy path (the ``mps`` package without its numba and
+   matplotlib modules) and the page's numpy helpers, for the live mode's web worker.
+4. The page: index.html, main.py, page.py, pyscript.json, worker.mjs, style.css and
+   site.json (the live mode's Pyodide URL and timeout, what was built).
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+from . import RUNTIME, page
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+DEFAULT_OUT = HERE / "build"
+DEFAULT_RUNTIME = HERE / "_runtime"
+#: the full grid: 5-20 degrees by 1 degree, pond on and off (32 runs)
+FULL_SLOPES = tuple(float(s) for s in range(5, 21))
+#: the CI grid (``--quick``): 2 slopes x pond on/off
+QUICK_SLOPES = (8.0, 12.0)
+T_END = 3.0
+FRAME_INTERVAL = 0.05
+PAGE_FILES = ("index.html", "main.py", "page.py", "pyscript.json", "worker.mjs", "style.css")
+PYODIDE_FILES = ("pyodide.mjs", "pyodide.asm.mjs", "pyodide.asm.wasm", "python_stdlib.zip",
+                 "pyodide-lock.json")
+#: engine modules the browser does not get: numba (fast path) and matplotlib (plotting)
+LIVE_EXCLUDE = ("fast.py", "plotting.py")
+#: the live mode gives up when numpy has not loaded after this many seconds
+LIVE_TIMEOUT = 9.0
+
+
+def log(msg):
+    print(msg, flush=True)
+
+
+# ---------------------------------------------------------------------------------------
+# runtime
+def runtime_dir_name(name: str, version: str) -> str:
+    return name.replace("@", "").replace("/", "-") + "-" + version
+
+
+def fetch_runtime(runtime_dir=DEFAULT_RUNTIME, runtime=None) -> dict:
+    """``npm pack`` + untar each pinned package unless already there; {name: package dir}."""
+    runtime = RUNTIME if runtime is None else runtime
+    runtime_dir = Path(runtime_dir)
+    runtime_dir.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for name, version in runtime.items():
+        target = runtime_dir / runtime_dir_name(name, version)
+        pkg = target / "package"
+        if (pkg / "package.json").exists():
+            got = json.loads((pkg / "package.json").read_text()).get("version")
+            if got != version:
+                raise ValueError(f"{pkg} holds {name} {got}, not the pinned {version}; "
+                                 f"delete {target}")
+            out[name] = pkg
+            continue
+        npm = shutil.which("npm")
+        if npm is None:
+            raise ValueError("npm is not installed: the build fetches the page's runtime with "
+                             "`npm pack` (install Node.js/npm)")
+        log(f"fetching {name}@{version} (npm pack)")
+        tmp = Path(tempfile.mkdtemp(prefix=".fetch-", dir=runtime_dir))
+        try:
+            proc = subprocess.run([npm, "pack", f"{name}@{version}", "--silent"], cwd=tmp,
+                                  capture_output=True, text=True, timeout=300)
+            tgz = sorted(tmp.glob("*.tgz"))
+            if proc.returncode != 0 or not tgz:
+                raise ValueError(f"npm pack {name}@{version} failed: "
+                                 f"{proc.stderr.strip() or proc.stdout.strip()}")
+            with tarfile.open(tgz[0]) as tf:
+                _extract(tf, tmp / "x")
+            try:
+                os.replace(tmp / "x", target)
+            except OSError:
+                if not (pkg / "package.json").exists():  # a parallel build did not win
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        out[name] = pkg
+    return out
+
+
+def _extract(tf, dest):
+    if sys.version_info >= (3, 12) or hasattr(tarfile, "data_filter"):
+        tf.extractall(dest, filter="data")
+    else:  # pragma: no cover - Python < 3.11.4
+        for m in tf.getmembers():
+            if m.name.startswith("/") or ".." in Path(m.name).parts:
+                raise ValueError(f"unsafe path in the npm tarball: {m.name}")
+        tf.extractall(dest)
+
+
+def copy_runtime(pkgs: dict, out: Path):
+    """The runtime files the page loads: PyScript's dist (no source maps), Pyodide's core."""
+    core = pkgs["@pyscript/core"] / "dist"
+    dst = out / "pyscript"
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(core, dst, ignore=shutil.ignore_patterns("*.map"))
+    dst = out / "pyodide"
+    dst.mkdir(parents=True, exist_ok=True)
+    for f in PYODIDE_FILES:
+        shutil.copy2(pkgs["pyodide"] / f, dst / f)
+
+
+# ---------------------------------------------------------------------------------------
+# explore bundle
+def parse_slopes(text: str) -> tuple:
+    """'5:20:1' (start:stop:step, inclusive) or '8,12' -> sorted slopes [degrees]."""
+    text = text.strip()
+    try:
+        if ":" in text:
+            a, b, *c = (float(v) for v in text.split(":"))
+            step = c[0] if c else 1.0
+            if step <= 0 or b < a:
+                raise ValueError
+            n = int(round((b - a) / step))
+            vals = [a + k * step for k in range(n + 1)]
+        else:
+            vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"--slopes={text!r} must be 'start:stop:step' or a comma list of "
+                         f"degrees in [0, 45], e.g. 5:20:1 or 8,12") from None
+    vals = sorted({round(v, 1) for v in vals})
+    if not vals or any(not 0.0 <= v <= 45.0 for v in vals):
+        raise ValueError(f"--slopes={text!r}: slopes must be in [0, 45] degrees")
+    return tuple(vals)
+
+
+def engine_hash() -> str:
+    """Hash of the engine's and the encoder's source: a changed engine invalidates the cache."""
+    h = hashlib.sha256()
+    files = sorted((ROOT / "mps").rglob("*.py")) + [HERE / "bundle.py", HERE / "page.py"]
+    for f in files:
+        h.update(str(f.relative_to(ROOT)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def run_cache_path(cache: Path, slope, pond, t_end, frame_interval, backend, ehash) -> Path:
+    spec = json.dumps(dict(slope=slope, pond=pond, t_end=t_end, frames=frame_interval,
+                           backend=backend, engine=ehash), sort_keys=True)
+    h = hashlib.sha256(spec.encode()).hexdigest()[:12]
+    return cache / f"{page.run_key(slope, pond)}-{h}.run"
+
+
+def compute_run(slope, pond, t_end, frame_interval, backend, cache, ehash):
+    """(info, blob, seconds, cached) of one class-scene run, from the cache when there."""
+    path = run_cache_path(Path(cache), slope, pond, t_end, frame_interval, backend, ehash)
+    if path.exists():
+        try:
+            header, blob = page.unpack(path.read_bytes())
+            info = header["runs"][0]
+            return info, blob[info["offset"]:info["offset"] + info["length"]], 0.0, True
+        except (ValueError, KeyError, IndexError):
+            pass  # a damaged cache file: compute again
+    from mps.errors import SimulationUnstable
+    from mps.scenes.weir import class_scene
+    from mps.simulate import run
+    from .bundle import encode_run, pack_runs
+    scene = class_scene(slope, pond)
+    t0 = time.perf_counter()
+    try:
+        result = run(scene, t_end, backend=backend, snapshot_interval=frame_interval)
+        status, message = "ok", ""
+    except SimulationUnstable as e:
+        result, status, message = e.result, "unstable", str(e)
+    seconds = time.perf_counter() - t0
+    info, blob = encode_run(result, scene, status=status, message=message)
+    _atomic_write(path, pack_runs(scene, [(info, blob)]))
+    return info, blob, seconds, False
+
+
+def _compute_star(a):
+    return compute_run(*a)
+
+
+def _atomic_write(path: Path, data: bytes):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def build_bundle(out: Path, slopes, t_end=T_END, frame_interval=FRAME_INTERVAL,
+                 backend="auto", cache=None, jobs=1) -> dict:
+    """Compute (or reuse) every run and write ``out/explore.bin``; returns a summary."""
+    from mps.scenes.weir import class_scene
+    from .bundle import pack_runs
+    cache = Path(cache) if cache else out / "cache"
+    ehash = engine_hash()
+    tasks = [(s, pond, t_end, frame_interval, backend, str(cache), ehash)
+             for pond in (True, False) for s in slopes]
+    t0 = time.perf_counter()
+    if jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(jobs) as ex:
+            results = list(ex.map(_compute_star, tasks))
+    else:
+        results = []
+        for k, task in enumerate(tasks):
+            results.append(compute_run(*task))
+            info, _, sec, cached = results[-1]
+            log(f"  [{k + 1}/{len(tasks)}] slope {task[0]:g} deg, pond "
+                f"{'on ' if task[1] else 'off'}: "
+                f"{'cached' if cached else f'{sec:.1f} s'}, peak ratio "
+                f"{page.fmt(info['peaks']['peak_ratio'])}"
+                + ("" if info["meta"]["status"] == "ok" else f" ({info['meta']['status']})"))
+    runs = [(info, blob) for info, blob, _, _ in results]
+    data = pack_runs(class_scene(slopes[0], True), runs, grid={
+        "slopes": list(slopes), "ponds": [True, False], "t_end": t_end,
+        "frame_interval": frame_interval})
+    _atomic_write(out / "explore.bin", data)
+    computed = [r for r in results if not r[3]]
+    return {"runs": len(runs), "computed": len(computed),
+            "engine_seconds": round(sum(r[2] for r in computed), 1),
+            "seconds": round(time.perf_counter() - t0, 1), "bytes": len(data),
+            "unstable": [r[0]["key"] for r in results if r[0]["meta"]["status"] != "ok"]}
+
+
+# ---------------------------------------------------------------------------------------
+# live-mode code and page files
+def write_live_zip(out: Path):
+    """``out/live.zip``: mps (numpy path) + app/web/{__init__,page,bundle,live}.py."""
+    buf = out / "live.zip"
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=out)
+    os.close(fd)
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for f in sorted((ROOT / "mps").rglob("*.py")):
+            if f.name in LIVE_EXCLUDE and f.parent == ROOT / "mps":
+                continue
+            z.write(f, str(f.relative_to(ROOT)))
+        z.writestr("app/__init__.py", "")
+        for name in ("__init__.py", "page.py", "bundle.py", "live.py"):
+            z.write(HERE / name, f"app/web/{name}")
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, buf)
+    return buf
+
+
+def resolve_pyodide_url(value, out: Path) -> str:
+    """The live mode's Pyodide: None -> the page's own runtime (no numpy: the notice);
+    an http(s) URL as given; a local folder holding a full distribution is copied to
+    ``out/pyodide-full/``."""
+    if value is None:
+        return "./pyodide/"
+    if value.startswith(("http://", "https://")) or value.startswith("./"):
+        return value if value.endswith("/") else value + "/"
+    src = Path(value).expanduser()
+    if not (src / "pyodide.mjs").exists() or not (src / "pyodide-lock.json").exists():
+        raise ValueError(f"--pyodide-url={value!r}: a local folder must hold a Pyodide "
+                         f"distribution (pyodide.mjs, pyodide-lock.json and the wheels)")
+    dst = out / "pyodide-full"
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(src, dst)
+    return "./pyodide-full/"
+
+
+def build(out=DEFAULT_OUT, slopes=FULL_SLOPES, t_end=T_END, frame_interval=FRAME_INTERVAL,
+          backend="auto", cache=None, jobs=1, pyodide_url=None, runtime_dir=DEFAULT_RUNTIME,
+          live_timeout=LIVE_TIMEOUT) -> dict:
+    """Everything `python -m app.web build` does; returns the summary it writes to
+    ``out/site.json``."""
+    from mps.params import check_positive
+    t_end = check_positive("t_end", t_end, 30.0)
+    frame_interval = check_positive("frame_interval", frame_interval, 1.0)
+    live_timeout = check_positive("live_timeout", live_timeout, 9.5)
+    if not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs={jobs!r} must be a whole number >= 1")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    pkgs = fetch_runtime(runtime_dir)
+    copy_runtime(pkgs, out)
+    log(f"runtime: {', '.join(f'{n}@{v}' for n, v in RUNTIME.items())}")
+    log(f"explore bundle: {len(slopes)} slopes x pond on/off, t_end {t_end:g} s")
+    summary = build_bundle(out, slopes, t_end, frame_interval, backend, cache, jobs)
+    write_live_zip(out)
+    for f in PAGE_FILES:
+        shutil.copy2(HERE / f, out / f)
+    site = {"pyodide_url": resolve_pyodide_url(pyodide_url, out),
+            "live_timeout_s": live_timeout, "runtime": RUNTIME,
+            "bundle": {"file": "explore.bin", "bytes": summary["bytes"],
+                       "runs": summary["runs"], "slopes": list(slopes), "t_end": t_end,
+                       "frame_interval": frame_interval},
+            "built": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    _atomic_write(out / "site.json", json.dumps(site, indent=1).encode())
+    summary["total_seconds"] = round(time.perf_counter() - t0, 1)
+    summary["out"] = str(out)
+    log(f"explore.bin: {summary['bytes'] / 1e6:.2f} MB, {summary['runs']} runs "
+        f"({summary['computed']} computed in {summary['engine_seconds']} s); "
+        f"built {out} in {summary['total_seconds']} s")
+    if summary["unstable"]:
+        log(f"warning: unstable runs (kept up to the failure): {summary['unstable']}")
+    return summary
+
+
+def add_build_args(p: argparse.ArgumentParser):
+    p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default app/web/build)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true",
+                   help=f"the CI grid: slopes {', '.join(f'{s:g}' for s in QUICK_SLOPES)}")
+    g.add_argument("--slopes", default=None,
+                   help="slope grid [degrees]: start:stop:step or a comma list (default 5:20:1)")
+    p.add_argument("--t-end", type=float, default=T_END, help="simulated time per run [s]")
+    p.add_argument("--frame-interval", type=float, default=FRAME_INTERVAL,
+                   help="time between stored frames [s]")
+    p.add_argument("--backend", default="auto", help="engine backend: auto, numba, numpy")
+    p.add_argument("--cache", default=None, help="run cache folder (default OUT/cache)")
+    p.add_argument("--jobs", type=int, default=1, help="parallel engine processes")
+    p.add_argument("--pyodide-url", default=None,
+                   help="a full Pyodide distribution for the live mode: an http(s) URL "
+                        "(e.g. https://cdn.jsdelivr.net/pyodide/v314.0.8/full/) or a local "
+                        "folder (copied into the build); default: the page's own runtime, "
+                        "which has no numpy")
+    p.add_argument("--live-timeout", type=float, default=LIVE_TIMEOUT,
+                   help="seconds the live mode waits for numpy before it gives up (<= 9.5)")
+    p.add_argument("--runtime-dir", default=str(DEFAULT_RUNTIME), help=argparse.SUPPRESS)
+
+
+def build_from_args(args) -> int:
+    slopes = QUICK_SLOPES if args.quick else (
+        parse_slopes(args.slopes) if args.slopes else FULL_SLOPES)
+    build(out=args.out, slopes=slopes, t_end=args.t_end, frame_interval=args.frame_interval,
+          backend=args.backend, cache=args.cache, jobs=args.jobs, pyodide_url=args.pyodide_url,
+          runtime_dir=args.runtime_dir, live_timeout=args.live_timeout)
+    return 0

@@ -1,0 +1,321 @@
+"""The web page's Python: standard library only, for Pyodide (Python 3.14) and CPython (3.11).
+
+Everything the page computes lives here so that it can be unit-tested in CPython
+(tests/test_web.py); ``main.py`` only wires it to the DOM.
+
+The explore bundle
+------------------
+One file, ``explore.bin`` = zlib( MAGIC | u32 header length | header JSON | blobs ).
+The header holds the grid, the static wall outline and, per run, its parameters, frame
+times, hydrographs, peaks (computed by the engine, `mps.hydrograph.peaks`) and where its
+blob lies.  A run's blob is the group of each fluid particle (u8, 1 = block water,
+2 = pond water) followed by its particle positions: per frame and particle, x and y as
+unsigned 16-bit counts of ``res`` metres from the box corner (``box[0]``, ``box[2]``),
+65535 = the particle has left the computation.  Frames after the first are stored as
+differences from the previous frame (mod 2^16), low bytes then high bytes, which zlib
+packs about twice as well as plain positions.  A live run (the web worker) sends the
+same container with one run in it.
+"""
+from __future__ import annotations
+
+import json
+import math
+import struct
+import zlib
+
+MAGIC = b"MPSW"
+FORMAT_VERSION = 1
+MISSING = 0xFFFF
+#: largest stored coordinate count (65535 is MISSING)
+QMAX = 0xFFFE
+
+#: colours of the page (block water, pond water, walls) and the hydrograph lines
+COLOURS = {1: "#1f6fd1", 2: "#19a974", "wall": "#6b6b6b", "in": "#d1481f", "weir": "#6a3fb5"}
+
+#: live runs: allowed ranges (the class scene's slope range; t_end kept short on purpose,
+#: the numpy path runs a few hundred steps per second in a browser at best)
+LIVE_SLOPE = (0.0, 45.0)
+LIVE_T_END = (0.01, 3.0)
+
+
+# ---------------------------------------------------------------------------------------
+# container
+def pack(header: dict, blob: bytes, level: int = 9) -> bytes:
+    """The container bytes for ``header`` (JSON-able) and ``blob``."""
+    head = json.dumps(header, separators=(",", ":"), allow_nan=False).encode("utf-8")
+    return zlib.compress(MAGIC + struct.pack("<I", len(head)) + head + bytes(blob), level)
+
+
+def unpack(data) -> tuple:
+    """(header dict, blob bytes) of a container; ValueError if it is not one."""
+    try:
+        raw = zlib.decompress(bytes(data))
+    except zlib.error as e:
+        raise ValueError(f"not an explore bundle (zlib: {e})") from None
+    if raw[:4] != MAGIC or len(raw) < 8:
+        raise ValueError("not an explore bundle (bad magic)")
+    (n,) = struct.unpack("<I", raw[4:8])
+    header = json.loads(raw[8:8 + n].decode("utf-8"))
+    if header.get("version") != FORMAT_VERSION:
+        raise ValueError(f"explore bundle version {header.get('version')!r}; this page reads "
+                         f"version {FORMAT_VERSION}")
+    return header, raw[8 + n:]
+
+
+def encode_frames(frames, n: int) -> bytes:
+    """Blob part of positions: ``frames`` is a list of F lists of 2n ints (x0, y0, x1, ...).
+
+    Pure Python on purpose (the reference for the numpy encoder in bundle.py)."""
+    prev = [0] * (2 * n)
+    lo, hi = bytearray(), bytearray()
+    for f in frames:
+        if len(f) != 2 * n:
+            raise ValueError(f"frame has {len(f)} values, expected {2 * n}")
+        for k, v in enumerate(f):
+            d = (v - prev[k]) & 0xFFFF
+            lo.append(d & 0xFF)
+            hi.append(d >> 8)
+        prev = list(f)
+    return bytes(lo) + bytes(hi)
+
+
+def decode_frames(blob, n: int, n_frames: int) -> list:
+    """Inverse of `encode_frames`: a list of ``n_frames`` lists of 2n ints."""
+    m = 2 * n * n_frames
+    if len(blob) != 2 * m:
+        raise ValueError(f"position blob has {len(blob)} bytes, expected {2 * m}")
+    lo, hi = blob[:m], blob[m:]
+    frames, prev = [], [0] * (2 * n)
+    for f in range(n_frames):
+        a, b = f * 2 * n, (f + 1) * 2 * n
+        cur = [(p + (l | (h << 8))) & 0xFFFF for p, l, h in zip(prev, lo[a:b], hi[a:b])]
+        frames.append(cur)
+        prev = cur
+    return frames
+
+
+# ---------------------------------------------------------------------------------------
+# runs
+def run_key(slope_deg: float, pond: bool) -> str:
+    """The bundle's name of a run: slope to 0.1 degree and pond on/off, e.g. 's10.0-pond'."""
+    return f"s{float(slope_deg):.1f}-{'pond' if pond else 'dry'}"
+
+
+class Run:
+    """One run of the bundle (or a live run): frames decoded on first use."""
+
+    def __init__(self, info: dict, blob):
+        self.info = info
+        self.slope_deg = float(info["slope_deg"])
+        self.pond = bool(info["pond"])
+        self.key = info.get("key", run_key(self.slope_deg, self.pond))
+        self.t = list(info["t"])
+        self.n = int(info["n"])
+        self.res = float(info["res"])
+        self.box = list(info["box"])
+        self.hydro = info["hydro"]
+        self.peaks = info["peaks"]
+        self.meta = info.get("meta", {})
+        self._blob = blob
+        self.groups = list(blob[:self.n])
+        self._frames = None
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.t)
+
+    @property
+    def frames(self) -> list:
+        if self._frames is None:
+            self._frames = decode_frames(self._blob[self.n:], self.n, self.n_frames)
+        return self._frames
+
+    def particles(self, frame: int) -> list:
+        """[(x [m], y [m], group), ...] of the particles still computed in ``frame``."""
+        f = self.frames[clamp_frame(frame, self.n_frames)]
+        x0, y0, res = self.box[0], self.box[2], self.res
+        out = []
+        for k in range(self.n):
+            qx, qy = f[2 * k], f[2 * k + 1]
+            if qx == MISSING:
+                continue
+            out.append((x0 + qx * res, y0 + qy * res, self.groups[k]))
+        return out
+
+    def count(self, frame: int) -> dict:
+        """Particles of each group still in the computation at ``frame``."""
+        f = self.frames[clamp_frame(frame, self.n_frames)]
+        c = {1: 0, 2: 0}
+        for k in range(self.n):
+            if f[2 * k] != MISSING:
+                c[self.groups[k]] = c.get(self.groups[k], 0) + 1
+        return c
+
+
+def clamp_frame(frame, n_frames: int) -> int:
+    return max(0, min(int(frame), n_frames - 1))
+
+
+class Bundle:
+    """The explore bundle: ``runs`` by key, the slope grid, the static outline."""
+
+    def __init__(self, data):
+        header, blob = unpack(data)
+        self.header = header
+        self.scene = header["scene"]
+        self.runs = {}
+        for info in header["runs"]:
+            a, b = info["offset"], info["offset"] + info["length"]
+            run = Run(info, blob[a:b])
+            self.runs[run.key] = run
+        self.slopes = sorted({r.slope_deg for r in self.runs.values()})
+
+    def get(self, slope_deg: float, pond: bool) -> Run:
+        key = run_key(slope_deg, pond)
+        if key not in self.runs:
+            raise KeyError(f"no run for slope {slope_deg:g} deg, pond={'on' if pond else 'off'}"
+                           f" in the bundle (slopes: {', '.join(f'{s:g}' for s in self.slopes)})")
+        return self.runs[key]
+
+    def nearest_slope(self, slope_deg: float) -> float:
+        return min(self.slopes, key=lambda s: (abs(s - slope_deg), s))
+
+    def has(self, slope_deg: float, pond: bool) -> bool:
+        return run_key(slope_deg, pond) in self.runs
+
+
+def single_run(data) -> Run:
+    """The one run of a live-run container."""
+    header, blob = unpack(data)
+    (info,) = header["runs"]
+    return Run(info, blob[info["offset"]:info["offset"] + info["length"]])
+
+
+# ---------------------------------------------------------------------------------------
+# readouts
+def fmt(v, digits: int = 3) -> str:
+    """Numbers as the page shows them: fixed ``digits`` decimals, '-' for None/NaN."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+def readouts(run: Run, frame: int) -> dict:
+    """Texts of the readout cells (element id -> text) for ``run`` at ``frame``."""
+    pk = run.peaks
+    c = run.count(frame)
+    frame = clamp_frame(frame, run.n_frames)
+    return {
+        "ro-run": (f"slope {run.slope_deg:g}\u00b0, pond {'on' if run.pond else 'off'}"
+                   + (" (live run)" if run.meta.get("live") else "")),
+        "ro-t": f"{run.t[frame]:.2f} s",
+        "ro-count": f"{c.get(1, 0)} block + {c.get(2, 0)} pond",
+        "ro-qin": fmt(pk["peak_q_in"]),
+        "ro-tin": fmt(pk["t_peak_in"], 2),
+        "ro-qweir": fmt(pk["peak_q_weir"]),
+        "ro-tweir": fmt(pk["t_peak_weir"], 2),
+        "ro-ratio": fmt(pk["peak_ratio"]),
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# drawing geometry (pixels); main.py draws what these return
+class View:
+    """Maps scene metres to canvas pixels: x along the bed to the right, y up.
+
+    ``xlim``/``ylim`` are the metres shown; the scale is the same on both axes."""
+
+    def __init__(self, width: int, height: int, xlim, ylim, margin: int = 4):
+        self.width, self.height, self.margin = width, height, margin
+        self.x0, self.x1 = xlim
+        self.y0, self.y1 = ylim
+        sx = (width - 2 * margin) / (self.x1 - self.x0)
+        sy = (height - 2 * margin) / (self.y1 - self.y0)
+        self.scale = min(sx, sy)
+
+    def px(self, x: float, y: float) -> tuple:
+        return (self.margin + (x - self.x0) * self.scale,
+                self.height - self.margin - (y - self.y0) * self.scale)
+
+    def rect(self, x0, x1, y0, y1) -> tuple:
+        """(left, top, width, height) in pixels of the metre rectangle."""
+        a = self.px(x0, y1)
+        return (a[0], a[1], (x1 - x0) * self.scale, (y1 - y0) * self.scale)
+
+
+def particle_rects(run: Run, frame: int, view: View, l0: float) -> dict:
+    """Per group, the (left, top, size) squares of the particles of ``frame``."""
+    size = max(1.0, l0 * view.scale * 0.9)
+    out = {}
+    for x, y, g in run.particles(frame):
+        px, py = view.px(x, y)
+        out.setdefault(g, []).append((px - size / 2, py - size / 2, size))
+    return out
+
+
+def hydro_lines(run: Run, width: int, height: int, qmax=None, margin=(34, 8, 8, 22)):
+    """Polylines of the smoothed hydrographs in a (width x height) plot.
+
+    ``margin`` = (left, right, top, bottom) pixels.  Returns dict with 'in' and 'weir'
+    (lists of (px, py)), 'qmax' and 'tmax' (the axes' ranges) and ``to_px(t, q)``."""
+    h = run.hydro
+    t = h["t"]
+    tmax = t[-1] + 0.5 * (t[1] - t[0]) if len(t) > 1 else 1.0
+    if qmax is None:
+        qmax = max([0.0] + list(h["q_in"]) + list(h["q_weir"]))
+        qmax = nice_ceiling(qmax)
+    left, right, top, bottom = margin
+    w, hh = width - left - right, height - top - bottom
+
+    def to_px(tt, q):
+        return (left + tt / tmax * w, top + hh - max(0.0, min(q, qmax)) / qmax * hh)
+
+    return {"in": [to_px(a, b) for a, b in zip(t, h["q_in"])],
+            "weir": [to_px(a, b) for a, b in zip(t, h["q_weir"])],
+            "qmax": qmax, "tmax": tmax, "to_px": to_px}
+
+
+def tick_divisions(qmax: float) -> int:
+    """Intervals of the q axis so that ticks fall on round numbers (4 for 2 x 10^k)."""
+    m = qmax / 10.0 ** math.floor(math.log10(qmax)) if qmax > 0 else 1.0
+    return 4 if abs(m - 2.0) < 1e-9 else 5
+
+
+def nice_ceiling(v: float) -> float:
+    """Smallest of 1, 2, 2.5, 5 times a power of ten that is >= v (0.1 for v <= 0)."""
+    if v <= 0:
+        return 0.1
+    e = math.floor(math.log10(v))
+    for m in (1.0, 2.0, 2.5, 5.0, 10.0):
+        c = m * 10.0 ** e
+        if c >= v * (1 - 1e-12):
+            return c
+    return 10.0 ** (e + 1)  # pragma: no cover
+
+
+# ---------------------------------------------------------------------------------------
+# live mode input
+def live_request(slope_deg, pond, t_end) -> dict:
+    """Validate a live-run request from the page's inputs (strings or numbers).
+
+    Raises ValueError naming the parameter and its allowed range."""
+    slope = _number("slope_deg", slope_deg, *LIVE_SLOPE)
+    t = _number("t_end", t_end, *LIVE_T_END)
+    if isinstance(pond, str):
+        if pond.lower() not in ("true", "false", "on", "off", "1", "0"):
+            raise ValueError(f"pond={pond!r} must be on or off")
+        pond = pond.lower() in ("true", "on", "1")
+    if not isinstance(pond, bool):
+        raise ValueError(f"pond={pond!r} must be True or False")
+    return {"slope_deg": slope, "pond": pond, "t_end": t}
+
+
+def _number(name, value, lo, hi):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r} must be a number in [{lo:g}, {hi:g}]") from None
+    if isinstance(value, bool) or not math.isfinite(v) or v < lo or v > hi:
+        raise ValueError(f"{name}={value!r} is out of range; {name} must be in "
+                         f"[{lo:g}, {hi:g}]")
+    return v

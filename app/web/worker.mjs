@@ -1,0 +1,69 @@
+// Live mode's web worker: Pyodide with numpy, then the engine's numpy path on the class scene.
+//
+// Message in:  {cmd: "run", pyodide_url, slope_deg, pond, t_end}
+// Messages out: {type: "status", text} | {type: "ready", numpy} | {type: "progress", t, t_end,
+//   step, wall} | {type: "done", bytes (Uint8Array: a one-run container, see page.py)} |
+//   {type: "error", phase, message}
+// Before booting Pyodide (seconds of work) the worker checks that the distribution lists
+// numpy and that its wheel is there, so a distribution without numpy fails at once.
+let phase = "start";
+const post = (m, transfer) => self.postMessage(m, transfer || []);
+
+async function run(m) {
+  const base = new URL(m.pyodide_url, self.location.href).href.replace(/\/?$/, "/");
+  phase = "probe";
+  post({ type: "status", text: `Looking for numpy in the Pyodide distribution at ${base}` });
+  let lock;
+  try {
+    const r = await fetch(base + "pyodide-lock.json");
+    if (!r.ok) throw new Error(`HTTP ${r.status}`);
+    lock = await r.json();
+  } catch (e) {
+    throw new Error(`no Pyodide distribution at ${base} (pyodide-lock.json: ${e.message})`);
+  }
+  const np = lock.packages && lock.packages.numpy;
+  if (!np) throw new Error(`the Pyodide distribution at ${base} lists no numpy`);
+  const head = await fetch(base + np.file_name, { method: "HEAD" });
+  if (!head.ok && head.status !== 405) {
+    throw new Error(`numpy is not in the Pyodide distribution at ${base} ` +
+                    `(${np.file_name}: HTTP ${head.status})`);
+  }
+  phase = "pyodide";
+  post({ type: "status", text: "Starting Pyodide in the worker" });
+  const { loadPyodide } = await import(base + "pyodide.mjs");
+  const py = await loadPyodide({ indexURL: base, packageBaseUrl: base });
+  phase = "numpy";
+  post({ type: "status", text: `Loading numpy ${np.version}` });
+  const problems = [];
+  await py.loadPackage("numpy", { messageCallback: () => {},
+                                  errorCallback: (s) => problems.push(s) });
+  let version;
+  try {
+    version = py.runPython("import numpy\nnumpy.__version__");
+  } catch (e) {
+    throw new Error(`numpy did not load: ${problems.join("; ") || e.message}`);
+  }
+  post({ type: "ready", numpy: version });
+  phase = "run";
+  const zr = await fetch(new URL("./live.zip", self.location.href));
+  if (!zr.ok) throw new Error(`live.zip: HTTP ${zr.status}`);
+  py.unpackArchive(await zr.arrayBuffer(), "zip", { extractDir: "/home/pyodide/live" });
+  py.globals.set("post_progress", (t, t_end, step, wall) =>
+    post({ type: "progress", t, t_end, step, wall }));
+  py.globals.set("request", py.toPy({ slope_deg: m.slope_deg, pond: m.pond, t_end: m.t_end }));
+  const out = py.runPython(`
+import sys
+sys.path.insert(0, "/home/pyodide/live")
+from app.web.live import run_live
+run_live(request["slope_deg"], request["pond"], request["t_end"], progress=post_progress)
+`);
+  const bytes = out.toJs();
+  out.destroy();
+  post({ type: "done", bytes }, [bytes.buffer]);
+}
+
+self.addEventListener("message", (e) => {
+  if (!e.data || e.data.cmd !== "run") return;
+  run(e.data).catch((err) =>
+    post({ type: "error", phase, message: String((err && err.message) || err) }));
+});

@@ -1,0 +1,343 @@
+"""CPython tests of the web page's Python (app/web): the bundle format, the readouts, the
+drawing geometry, the live mode's computation (run here with numpy: no Pyodide numpy can be
+had on this machine), the build's pieces and the server.  The browser side is in
+tests/test_web_browser.py.
+"""
+from __future__ import annotations
+
+import ast
+import dataclasses
+import http.client
+import json
+import os
+import random
+import subprocess
+import sys
+import threading
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.web import page, bundle, build, live, serve
+from mps.hydrograph import peaks
+from mps.scene import FLUID, GHOST
+from mps.scenes.weir import class_scene
+from mps.simulate import run
+
+WEB = Path(page.__file__).resolve().parent
+#: a short numpy-path run (about 50 steps, ~2 s): enough for frames and the encoding
+T_SHORT = 0.05
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    scene = class_scene(10.0, True)
+    result = run(scene, T_SHORT, backend="numpy", snapshot_interval=0.01)
+    return scene, result
+
+
+# ---------------------------------------------------------------------------------------
+# the page's Python is plain 3.11 (the desktop) and stdlib only (explore mode in Pyodide)
+@pytest.mark.parametrize("name", ["page.py", "main.py", "__init__.py"])
+def test_page_python_parses_as_311_and_imports_stdlib_only(name):
+    src = (WEB / name).read_text()
+    # (the parser accepts main.py's top-level await; PyScript runs it as async code)
+    tree = ast.parse(src, name, feature_version=(3, 11))
+    mods = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            mods.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            mods.add(node.module.split(".")[0])
+    allowed = set(sys.stdlib_module_names) | {"__future__"}
+    if name == "main.py":  # the browser's own modules and the page module
+        allowed |= {"pyodide", "pyscript", "page"}
+    assert mods <= allowed, f"{name} imports {sorted(mods - allowed)}"
+
+
+# ---------------------------------------------------------------------------------------
+# container and frame encoding
+def test_frames_round_trip_and_numpy_encoder_gives_the_same_bytes():
+    rng = random.Random(1)
+    n, F = 7, 5
+    frames = []
+    for f in range(F):
+        fr = [rng.randrange(0, page.QMAX + 1) for _ in range(2 * n)]
+        if f >= 3:  # particle 2 leaves the computation at frame 3
+            fr[4] = fr[5] = page.MISSING
+        frames.append(fr)
+    blob = page.encode_frames(frames, n)
+    assert page.decode_frames(blob, n, F) == frames
+    q = np.array(frames, dtype=np.uint16).reshape(F, n, 2)
+    assert bundle.encode_positions(q) == blob
+    with pytest.raises(ValueError, match="expected"):
+        page.decode_frames(blob[:-1], n, F)
+
+
+def test_container_rejects_other_data():
+    data = page.pack({"version": page.FORMAT_VERSION, "x": 1}, b"abc")
+    assert page.unpack(data) == ({"version": page.FORMAT_VERSION, "x": 1}, b"abc")
+    with pytest.raises(ValueError, match="not an explore bundle"):
+        page.unpack(b"hello")
+    with pytest.raises(ValueError, match="bad magic"):
+        page.unpack(__import__("zlib").compress(b"XXXX\0\0\0\0"))
+    with pytest.raises(ValueError, match="version"):
+        page.unpack(page.pack({"version": 99}, b""))
+
+
+def test_encode_run_keeps_the_engine_positions_groups_and_peaks(short_run):
+    scene, result = short_run
+    # make one fluid particle a ghost in the last frame: it must read as gone
+    snaps = dict(result.snapshots)
+    kind = snaps["kind"].copy()
+    fluid = np.flatnonzero(scene.kind == FLUID)
+    kind[-1, fluid[3]] = GHOST
+    snaps["kind"] = kind
+    result = dataclasses.replace(result, snapshots=snaps)  # the fixture stays as it was
+    info, blob = bundle.encode_run(result, scene)
+    data = bundle.pack_runs(scene, [(info, blob)])
+    r = page.single_run(data)
+    assert r.n == len(fluid) and r.n_frames == len(result.snapshots["t"])
+    assert r.groups == list(scene.group[fluid])
+    # positions: within half the quantisation step (plus float32 rounding of snapshots)
+    tol = bundle.RES / 2 + 1e-6
+    for f in (0, r.n_frames - 1):
+        got = r.particles(f)
+        want = result.snapshots["pos"][f, fluid]
+        keep = kind[f, fluid] == FLUID
+        assert len(got) == int(keep.sum())
+        xy = np.array([(x, y) for x, y, _ in got])
+        assert np.max(np.abs(xy - want[keep])) <= tol
+    assert r.count(r.n_frames - 1) == {1: int((scene.group[fluid] == 1).sum()) - 1,
+                                       2: int((scene.group[fluid] == 2).sum())}
+    # peaks are the engine's, and the stored hydrograph is the engine's smoothed series
+    assert r.peaks == peaks(result.extra)["smooth"]
+    s_in = list(result.extra["q_sections"]).index(4.0)
+    assert np.allclose(r.hydro["q_in"], result.extra["q_count_smooth"][s_in], atol=1e-6)
+    assert r.hydro["t"] == pytest.approx(list(result.extra["q_t"]))
+
+
+def test_bundle_lookup_and_nearest_slope(short_run):
+    scene, result = short_run
+    runs = []
+    for s in (8.0, 12.0):
+        info, blob = bundle.encode_run(result, scene)
+        info = dict(info, key=page.run_key(s, True), slope_deg=s)
+        runs.append((info, blob))
+    b = page.Bundle(bundle.pack_runs(scene, runs, grid={"slopes": [8.0, 12.0]}))
+    assert b.slopes == [8.0, 12.0]
+    assert b.get(12, True).slope_deg == 12.0
+    assert b.has(8.0, True) and not b.has(8.0, False) and not b.has(9.0, True)
+    assert b.nearest_slope(9.9) == 8.0 and b.nearest_slope(10.1) == 12.0
+    assert b.nearest_slope(10.0) == 8.0  # ties go to the smaller slope
+    with pytest.raises(KeyError, match="no run for slope 9"):
+        b.get(9.0, True)
+
+
+# ---------------------------------------------------------------------------------------
+# readouts and geometry
+def _fake_run(peaks_, n_frames=3):
+    n = 2
+    frames = [[10, 20, page.MISSING if f == 2 else 30, page.MISSING if f == 2 else 40]
+              for f in range(n_frames)]
+    info = {"slope_deg": 7.0, "pond": False, "t": [0.05 * f for f in range(n_frames)],
+            "n": n, "res": 0.001, "box": [-0.16, 7.0, -0.16, 2.6],
+            "hydro": {"t": [0.01, 0.03, 0.05], "q_in": [0.0, 0.3, 0.1],
+                      "q_weir": [0.0, 0.1, 0.45]}, "peaks": peaks_}
+    return page.Run(info, bytes([1, 2]) + page.encode_frames(frames, n))
+
+
+def test_readouts_show_the_stored_numbers():
+    pk = {"peak_q_in": 0.4321, "t_peak_in": 1.33, "peak_q_weir": 0.6079,
+          "t_peak_weir": 1.85, "peak_ratio": 1.40685}
+    r = _fake_run(pk)
+    ro = page.readouts(r, 1)
+    assert ro["ro-qin"] == "0.432" and ro["ro-qweir"] == "0.608"
+    assert ro["ro-tin"] == "1.33" and ro["ro-tweir"] == "1.85"
+    assert ro["ro-ratio"] == "1.407" and ro["ro-t"] == "0.05 s"
+    assert ro["ro-run"] == "slope 7\u00b0, pond off"
+    assert ro["ro-count"] == "1 block + 1 pond"
+    assert page.readouts(r, 99)["ro-count"] == "1 block + 0 pond"  # clamped to the last frame
+    # no peak at the inflow (run too short): no ratio
+    assert page.readouts(_fake_run(dict(pk, peak_q_in=0.0, peak_ratio=None)), 0)["ro-ratio"] == "-"
+
+
+def test_particles_are_decoded_in_metres():
+    r = _fake_run({"peak_q_in": 0, "t_peak_in": 0, "peak_q_weir": 0, "t_peak_weir": 0,
+                   "peak_ratio": None})
+    (x, y, g), (x2, y2, g2) = r.particles(0)
+    assert (x, y, g) == pytest.approx((-0.16 + 0.010, -0.16 + 0.020, 1))
+    assert (x2, y2, g2) == pytest.approx((-0.16 + 0.030, -0.16 + 0.040, 2))
+    assert len(r.particles(2)) == 1
+
+
+def test_view_maps_metres_to_pixels_with_one_scale():
+    v = page.View(1000, 200, (0.0, 10.0), (0.0, 1.0), margin=0)
+    assert v.scale == 100.0  # x limits the scale (1000 px / 10 m); y fits (100 px < 200)
+    assert v.px(0.0, 0.0) == (0.0, 200.0) and v.px(10.0, 1.0) == (1000.0, 100.0)
+    assert v.rect(1.0, 2.0, 0.0, 0.5) == (100.0, 150.0, 100.0, 50.0)
+    r = _fake_run({"peak_q_in": 0, "t_peak_in": 0, "peak_q_weir": 0, "t_peak_weir": 0,
+                   "peak_ratio": None})
+    sq = page.particle_rects(r, 0, v, 0.04)
+    assert set(sq) == {1, 2} and sq[1][0][2] == pytest.approx(0.04 * 100 * 0.9)
+
+
+def test_hydrograph_lines_fit_the_plot():
+    r = _fake_run({"peak_q_in": 0.3, "t_peak_in": 0.03, "peak_q_weir": 0.45,
+                   "t_peak_weir": 0.05, "peak_ratio": 1.5})
+    L = page.hydro_lines(r, 200, 100, margin=(0, 0, 0, 0))
+    assert L["qmax"] == 0.5 and L["tmax"] == pytest.approx(0.06)
+    ys = [y for _, y in L["in"] + L["weir"]]
+    assert min(ys) == pytest.approx(100 - 0.45 / 0.5 * 100) and max(ys) == 100.0
+    assert [page.nice_ceiling(v) for v in (0.0, 0.3, 0.45, 0.61, 1.0, 2.2)] == \
+        [0.1, 0.5, 0.5, 1.0, 1.0, 2.5]
+    assert [page.tick_divisions(v) for v in (0.5, 2.0, 0.25, 1.0)] == [5, 4, 5, 5]
+
+
+def test_live_request_validates_the_inputs():
+    assert page.live_request("12.5", True, "0.5") == {"slope_deg": 12.5, "pond": True,
+                                                      "t_end": 0.5}
+    assert page.live_request(3, "off", 1)["pond"] is False
+    for args, name in [(("50", True, 1), "slope_deg"), (("x", True, 1), "slope_deg"),
+                       ((10, True, 0), "t_end"), ((10, True, "nan"), "t_end"),
+                       ((10, True, 5), "t_end"), ((10, "maybe", 1), "pond"),
+                       ((10, None, 1), "pond")]:
+        with pytest.raises(ValueError, match=name):
+            page.live_request(*args)
+
+
+# ---------------------------------------------------------------------------------------
+# the live mode's computation, in CPython with numpy
+def test_run_live_is_the_engine_numpy_path(short_run):
+    scene, result = short_run
+    data = live.run_live(10.0, True, T_SHORT, frame_interval=0.01)
+    r = page.single_run(data)
+    assert r.meta["live"] is True and r.meta["backend"] == "numpy"
+    assert r.meta["status"] == "ok" and r.meta["t_end"] == T_SHORT
+    # the same numpy path, run directly, encodes to the same run
+    info, blob = bundle.encode_run(result, scene, live=True)
+    direct = page.single_run(bundle.pack_runs(scene, [(info, blob)]))
+    assert r.frames == direct.frames and r.peaks == direct.peaks
+    with pytest.raises(ValueError, match="slope_deg"):
+        live.run_live(46, True, 0.1)
+
+
+def test_run_live_reports_progress_and_unstable_runs(monkeypatch):
+    calls = []
+    live.run_live(5.0, False, 0.01, progress=lambda *a: calls.append(a))
+    assert calls and calls[-1][0] == pytest.approx(0.01) and calls[-1][1] == 0.01
+    # an unstable run returns what was recorded, with the engine's message
+    from mps.errors import SimulationUnstable
+    import mps.simulate
+
+    def unstable(scene, t_end, **kw):
+        res = run(scene, 0.002, backend="numpy", snapshot_interval=kw["snapshot_interval"])
+        raise SimulationUnstable("run unstable at t=0.0020 s: test", t=0.002, step=2,
+                                 particle=0, reason="nan", result=res)
+    monkeypatch.setattr(mps.simulate, "run", unstable)
+    r = page.single_run(live.run_live(5.0, False, 0.5))
+    assert r.meta["status"] == "unstable" and "test" in r.meta["message"]
+
+
+def test_live_zip_runs_without_numba_or_matplotlib(tmp_path):
+    """What the worker gets (live.zip) imports and runs with numba and matplotlib absent."""
+    zpath = build.write_live_zip(tmp_path)
+    names = zipfile.ZipFile(zpath).namelist()
+    assert "mps/fast.py" not in names and "mps/simulate.py" in names
+    assert "app/web/live.py" in names and "mps/scenes/weir.py" in names
+    ext = tmp_path / "x"
+    zipfile.ZipFile(zpath).extractall(ext)
+    code = f"""
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('numba', 'matplotlib'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+sys.path.insert(0, {str(ext)!r})
+from app.web.live import run_live
+from app.web import page
+import mps
+assert mps.__file__.startswith({str(ext)!r}), mps.__file__
+r = page.single_run(run_live(10.0, True, 0.02, frame_interval=0.01))
+assert 'numba' not in sys.modules
+print(r.meta['backend'], r.n_frames)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["numpy", "3"]  # frames at t = 0, 0.01, 0.02 s
+
+
+# ---------------------------------------------------------------------------------------
+# build pieces and the server
+def test_parse_slopes():
+    assert build.parse_slopes("5:20:1") == tuple(float(s) for s in range(5, 21))
+    assert build.parse_slopes("12, 8") == (8.0, 12.0)
+    assert build.parse_slopes("5:6:0.5") == (5.0, 5.5, 6.0)
+    for bad in ("", "a", "5:1", "5:6:0", "50", "-1,3"):
+        with pytest.raises(ValueError, match="slopes"):
+            build.parse_slopes(bad)
+
+
+def test_run_cache_is_keyed_and_reused(tmp_path):
+    args = (6.0, False, 0.01, 0.01, "numpy", tmp_path, "engine-x")
+    info, blob, sec, cached = build.compute_run(*args)
+    assert not cached and sec > 0
+    info2, blob2, sec2, cached2 = build.compute_run(*args)
+    assert cached2 and blob2 == blob and info2["peaks"] == info["peaks"]
+    # another engine hash is another run
+    assert not build.compute_run(*args[:-1], "engine-y")[3]
+    assert len(list(tmp_path.glob("*.run"))) == 2
+    # a damaged cache file is recomputed, not trusted
+    for f in tmp_path.glob("*.run"):
+        f.write_bytes(b"garbage")
+    assert not build.compute_run(*args)[3]
+
+
+def test_build_rejects_bad_options(tmp_path):
+    with pytest.raises(ValueError, match="t_end"):
+        build.build(out=tmp_path, slopes=(8.0,), t_end=-1)
+    with pytest.raises(ValueError, match="live_timeout"):
+        build.build(out=tmp_path, slopes=(8.0,), live_timeout=30)
+    with pytest.raises(ValueError, match="pyodide-url"):
+        build.resolve_pyodide_url(str(tmp_path), tmp_path)
+    assert build.resolve_pyodide_url(None, tmp_path) == "./pyodide/"
+    assert build.resolve_pyodide_url("https://x.org/full", tmp_path) == "https://x.org/full/"
+
+
+def test_server_serves_module_and_wasm_types_on_localhost(tmp_path):
+    with pytest.raises(ValueError, match="app.web build"):
+        serve.make_server(tmp_path, 0)
+    for name, body in [("index.html", b"<html>"), ("explore.bin", b"x"), ("a.mjs", b"1"),
+                       ("a.wasm", b"\0asm")]:
+        (tmp_path / name).write_bytes(body)
+    srv = serve.make_server(tmp_path, 0, quiet=True)
+    assert srv.server_address[0] == "127.0.0.1"
+    th = threading.Thread(target=srv.serve_forever, daemon=True)
+    th.start()
+    try:
+        types = {}
+        for name in ("a.mjs", "a.wasm", "index.html"):
+            c = http.client.HTTPConnection("127.0.0.1", srv.server_address[1], timeout=10)
+            c.request("GET", "/" + name)
+            resp = c.getresponse()
+            resp.read()
+            types[name] = resp.getheader("Content-Type")
+            c.close()
+        assert types["a.mjs"] == "text/javascript"
+        assert types["a.wasm"] == "application/wasm"
+        assert types["index.html"].startswith("text/html")
+    finally:
+        srv.shutdown()
+        srv.server_close()
+    with pytest.raises(ValueError, match="port"):
+        serve.make_server(tmp_path, 70000)
+
+
+def test_command_line_reports_bad_input():
+    out = subprocess.run([sys.executable, "-m", "app.web", "build", "--slopes", "50",
+                          "--out", os.devnull], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "slopes" in out.stderr
