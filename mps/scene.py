@@ -40,7 +40,7 @@ class Scene:
     gravity_dir : unit vector of gravity in scene coordinates, (sin theta, -cos theta)
     domain : (xmin, xmax, ymin, ymax) [m]; a fluid particle outside becomes a ghost
     solids : rectangles (x0, x1, y0, y1) [m] of solid; a fluid particle whose centre lies
-        more than l0/2 inside one has gone through a wall
+        more than l0 inside one (past the first wall layer) has gone through a wall
     info : geometry facts for gauges and views (wall face, probe points, sections, ...)
     """
     name: str

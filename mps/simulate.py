@@ -67,10 +67,16 @@ def _first_bad(state, fluid_only=True):
 
 
 def _through_wall(state, solids, l0):
-    """First fluid particle whose centre is more than l0/2 inside a solid, or None."""
+    """First fluid particle whose centre is more than l0 inside a solid, or None.
+
+    Wall particle centres sit l0/2 inside the face; at a coarse l0 a fluid particle can
+    slot into the gap between two of the first layer (the collision distance is 0.5 l0),
+    which is a blemish, not a breach.  Past the first layer (deeper than l0) it has gone
+    through the wall.
+    """
     fluid = state.kind == FLUID
     x, y = state.pos[:, 0], state.pos[:, 1]
-    h = 0.5 * l0
+    h = l0
     for x0, x1, y0, y1 in solids:
         inside = fluid & (x > x0 + h) & (x < x1 - h) & (y > y0 + h) & (y < y1 - h)
         if inside.any():
@@ -221,8 +227,9 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         if info.n_fluid_inner == 0 and np.any(state.kind == FLUID) and not thin_warned:
             thin_warned = True
             text = (f"at t={t:.3f} s every fluid particle is free surface: pressure "
-                    f"vanishes (the water is shallower than about 4 l0 = {4 * l0:g} m); "
-                    f"results there are gravity and collisions only")
+                    f"vanishes (the water is a layer only a particle or two deep, l0 = "
+                    f"{l0:g} m); from here on it moves under gravity, viscosity and "
+                    f"collisions only: use a smaller l0 to resolve it")
             warn_list.append(text)
             warnings.warn(text, RuntimeWarning, stacklevel=2)
         record(t, (dt,) + tuple(info))

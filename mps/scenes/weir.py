@@ -34,7 +34,7 @@ BLOCK, POND = 1, 2
 
 #: The class scene: the reduced resolution the lessons and the dashboard run.  Its 6.02 m
 #: hydrograph is checked against the full scene at the same l0 (see tests/test_weir.py).
-CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True)
+CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True)
 
 
 def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
