@@ -1,0 +1,567 @@
+"""The class dashboard: the surge over a weir, with the pond and the slope as switches.
+
+`app/dashboard.ipynb` (the Voila entry) only calls `build()`; everything else is here, so
+it can be tested without a browser (tests/test_dashboard.py)::
+
+    from app.dashboard import build
+    dash = build()          # a Dashboard; dash.widget is the page
+    dash.widget
+
+What the page does: choose pond on/off, the bed slope (5-20 degrees), the resolution
+(the class scene; a finer one; the paper's l0 = 0.02 m) and, under "Advanced", the time
+step; the expected run time is shown before running (from the cache, or particle count x
+steps x the speed measured on this machine).  Run starts the engine in a background
+thread, so the page stays responsive and Cancel works; a progress bar shows simulated
+time and the time left.  Then: the particle animation (play and scrub; block water blue,
+pond water red), the hydrographs at x = 4.0 m and 6.02 m with their peaks, a readout of
+both peaks and their ratio, an overlay of earlier runs (Clear empties it), and CSV / PNG
+downloads.  Every finished run is stored in the results cache (`app.cache`), so asking
+again answers at once; `python -m app.precompute` fills it before a lecture.
+
+Errors a user can cause (an unstable run, an impossible parameter) appear as a message
+in the page; the kernel stays up and the controls stay usable.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+import threading
+import time
+import traceback
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mps.errors import Cancelled, SimulationUnstable
+from mps.hydrograph import peaks
+from mps.result import Result
+from mps.scene import FLUID, WALL
+from mps.scenes.weir import class_scene, weir_surge
+
+from .cache import ResultCache, describe, run_key
+
+#: simulated time of every dashboard run [s]: the paper's Figure 3 spans 0-3 s
+T_END = 3.0
+#: one animation frame every SNAPSHOT_INTERVAL s of simulated time
+SNAPSHOT_INTERVAL = 0.05
+SLOPE_MIN, SLOPE_MAX, SLOPE_STEP = 5.0, 20.0, 1.0
+#: time-step choices (s); 0.001 s is the paper's.  The large ones go unstable on purpose
+#: (Courant number above 1), which is a lesson in itself.
+DT_CHOICES = (0.0005, 0.001, 0.002, 0.005, 0.01)
+DT_DEFAULT = 0.001
+#: at most this many runs in the overlay (the oldest leaves first)
+MAX_OVERLAY = 6
+
+
+@dataclass(frozen=True)
+class Resolution:
+    name: str
+    label: str
+    short: str
+    build: object              # (slope_deg, pond, dt) -> Scene
+    #: seconds per particle-step assumed before this machine has measured one
+    default_rate: float
+
+
+RESOLUTIONS = {
+    "class": Resolution("class", "class scene (l0 = 0.04 m)", "class",
+                        lambda slope, pond, dt: class_scene(slope, pond, dt=dt), 3.5e-6),
+    "fine": Resolution("fine", "finer (l0 = 0.03 m, class switches)", "l0 0.03",
+                       lambda slope, pond, dt: class_scene(slope, pond, l0=0.03, dt=dt),
+                       3.0e-6),
+    "paper": Resolution("paper", "paper (l0 = 0.02 m, whole channel)", "paper",
+                        lambda slope, pond, dt: weir_surge(0.02, slope, pond, dt=dt), 3.0e-6),
+}
+
+
+def default_backend() -> str:
+    from mps.simulate import numba_available
+    return "numba" if numba_available() else "numpy"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What the controls ask for."""
+    resolution: str = "class"
+    slope_deg: float = 10.0
+    pond: bool = True
+    dt: float = DT_DEFAULT
+    t_end: float = T_END
+
+    def check(self) -> "RunSpec":
+        if self.resolution not in RESOLUTIONS:
+            raise ValueError(f"resolution={self.resolution!r} is not known; resolution must "
+                             f"be one of {', '.join(RESOLUTIONS)}")
+        s = float(self.slope_deg)
+        if not (SLOPE_MIN <= s <= SLOPE_MAX):
+            raise ValueError(f"slope_deg={s:g} is outside the dashboard's range; slope_deg "
+                             f"must be in [{SLOPE_MIN:g}, {SLOPE_MAX:g}] degrees")
+        return self
+
+    def scene(self):
+        self.check()
+        return RESOLUTIONS[self.resolution].build(float(self.slope_deg), bool(self.pond),
+                                                  float(self.dt))
+
+    def label(self) -> str:
+        text = (f"{'pond' if self.pond else 'no pond'}, {self.slope_deg:g}°, "
+                f"{RESOLUTIONS[self.resolution].short}")
+        if self.dt != DT_DEFAULT:
+            text += f", dt {self.dt:g} s"
+        return text
+
+    def slug(self) -> str:
+        return (f"{self.resolution}_slope{self.slope_deg:g}_{'pond' if self.pond else 'nopond'}"
+                + (f"_dt{self.dt:g}" if self.dt != DT_DEFAULT else ""))
+
+
+def run_spec(spec: RunSpec, cache: ResultCache | None = None, *, backend=None, progress=None,
+             cancel=None):
+    """Run (or fetch from ``cache``) what ``spec`` asks for: ``(result, how)``.
+
+    ``how`` is 'cache', 'computed' or 'shared' (another session computed it meanwhile).
+    Raises what the engine raises: ValueError, `SimulationUnstable`, `Cancelled`.
+    """
+    from mps.simulate import run
+    backend = backend or default_backend()
+    scene = spec.scene()
+
+    def compute(report, cancel_fn):
+        result = run(scene, spec.t_end, backend=backend, snapshot_interval=SNAPSHOT_INTERVAL,
+                     progress=report, cancel=cancel_fn)
+        if cache is not None and result.meta["steps"] > 0:
+            cache.record_rate(spec.resolution, result.meta["wall_seconds"] /
+                              (scene.n * result.meta["steps"]))
+        return result
+
+    if cache is None:
+        return compute(progress, cancel), "computed"
+    key = run_key(scene, spec.t_end, SNAPSHOT_INTERVAL, backend)
+    desc = describe(scene, spec.t_end, SNAPSHOT_INTERVAL, backend)
+    desc["dashboard"] = dict(resolution=spec.resolution, slope_deg=spec.slope_deg,
+                             pond=spec.pond, dt=spec.dt)
+    return cache.get_or_compute(key, compute, description=desc, progress=progress,
+                                cancel=cancel)
+
+
+def estimate(spec: RunSpec, cache: ResultCache | None = None, backend=None) -> dict:
+    """What the page says before a run: {'cached', 'seconds', 'particles', 'steps', 'text'}."""
+    backend = backend or default_backend()
+    scene = spec.scene()
+    steps = int(np.ceil(spec.t_end / spec.dt - 1e-9))
+    res = RESOLUTIONS[spec.resolution]
+    cached = cache is not None and cache.has(run_key(scene, spec.t_end, SNAPSHOT_INTERVAL,
+                                                     backend))
+    rates = cache.rates() if cache is not None else {}
+    measured = spec.resolution in rates
+    rate = rates.get(spec.resolution, res.default_rate)
+    seconds = scene.n * steps * rate
+    if cached:
+        text = "in the cache: the answer comes at once"
+    else:
+        text = (f"expected run time about {_duration(seconds)} ({scene.n} particles × "
+                f"{steps} steps at {rate * 1e6:.2f} µs per particle-step, "
+                f"{'measured on this machine' if measured else 'a typical speed'})")
+    return dict(cached=cached, seconds=0.0 if cached else seconds, particles=scene.n,
+                steps=steps, text=text)
+
+
+def _duration(s: float) -> str:
+    if s < 90:
+        return f"{s:.0f} s"
+    return f"{s / 60:.1f} min"
+
+
+def readout(result) -> dict:
+    """The smoothed peaks (m^2/s, s) and their ratio, as `mps.hydrograph.peaks` gives them."""
+    return peaks(result.extra)["smooth"]
+
+
+def hydrograph_csv(result) -> str:
+    """The hydrograph of ``result`` as CSV text: window centre and discharges."""
+    ex = result.extra
+    secs = [float(x) for x in np.asarray(ex["q_sections"])]
+    cols = [("t [s]", np.asarray(ex["q_t"]))]
+    for key, what in (("q_count_smooth", "smoothed 0.1 s"), ("q_count", "raw 0.02 s"),
+                      ("q_velocity_smooth", "velocity form, smoothed")):
+        for s, x in enumerate(secs):
+            cols.append((f"q at x={x:g} m, {what} [m^2/s]", np.asarray(ex[key])[s]))
+    lines = [",".join(f'"{name}"' for name, _ in cols)]
+    for row in zip(*(c for _, c in cols)):
+        lines.append(",".join(f"{v:.6g}" for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def _light(result):
+    """What the overlay keeps of a run: meta and hydrograph, not the snapshots."""
+    return Result(meta=dict(result.meta), extra=dict(result.extra))
+
+
+def hydrograph_png(runs, current=None, dpi=90) -> bytes:
+    """PNG of the hydrographs of ``runs`` [(label, result)], ``current`` drawn last."""
+    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from mps.plotting import plot_hydrograph
+    fig = Figure(figsize=(8.4, 4.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for i, (label, res) in enumerate(runs):
+        plot_hydrograph(res, ax=ax, colour=f"C{i % 10}", label_suffix=f" ({label})")
+    ax.set_title("discharge q: x = 4.0 m dashed, x = 6.02 m solid; dots mark the peaks",
+                 fontsize=9)
+    ax.legend(fontsize=7, ncol=2 if len(runs) > 2 else 1, loc="upper right")
+    ax.set_xlim(0, max(float(np.max(r.extra["q_t"])) for _, r in runs) + 0.02)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+class FrameRenderer:
+    """Draws snapshot k of a result as a PNG (walls once, water by group)."""
+
+    def __init__(self, result, dpi=80):
+        from matplotlib.figure import Figure
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from mps.plotting import GROUP_COLOURS, WALL_COLOUR
+        self.snap = result.snapshots
+        self.group = np.asarray(result.static["group"])
+        self.colours = np.array([GROUP_COLOURS.get(int(g), "#1f77b4") for g in self.group])
+        self.dpi = dpi
+        self.n_frames = len(self.snap["t"])
+        info = result.meta.get("info", {})
+        x_end = float(info.get("x_end", 10.0))
+        self.fig = Figure(figsize=(9.6, 2.3))
+        FigureCanvasAgg(self.fig)
+        ax = self.ax = self.fig.add_subplot()
+        pos0, kind0 = self.snap["pos"][0], self.snap["kind"][0]
+        w = kind0 == WALL
+        ax.scatter(pos0[w, 0], pos0[w, 1], s=1.5, c=WALL_COLOUR, marker="s", linewidths=0)
+        self.water = ax.scatter([], [], s=3.0, linewidths=0)
+        ax.set_xlim(-0.2, x_end + 0.05)
+        ax.set_ylim(-0.2, 0.75)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x along the bed [m]   (blue: block water, red: pond water)", fontsize=8)
+        ax.tick_params(labelsize=7)
+        self.title = ax.set_title("", fontsize=9)
+        self.fig.subplots_adjust(left=0.04, right=0.99, top=0.86, bottom=0.22)
+        self._cache = {}
+
+    def png(self, k: int) -> bytes:
+        k = int(min(max(k, 0), self.n_frames - 1))
+        if k in self._cache:
+            return self._cache[k]
+        pos, kind = self.snap["pos"][k], self.snap["kind"][k]
+        f = kind == FLUID
+        self.water.set_offsets(pos[f])
+        self.water.set_facecolor(self.colours[f])
+        self.title.set_text(f"t = {float(self.snap['t'][k]):.2f} s")
+        buf = io.BytesIO()
+        self.fig.savefig(buf, format="png", dpi=self.dpi)
+        self._cache[k] = buf.getvalue()
+        return self._cache[k]
+
+
+def data_link(data: bytes, mime: str, filename: str, text: str, cls: str) -> str:
+    """An <a download> whose href carries the file itself (works in Voila, offline)."""
+    b64 = base64.b64encode(data).decode("ascii")
+    return (f'<a class="{cls}" download="{html.escape(filename)}" '
+            f'href="data:{mime};base64,{b64}" style="margin-right:1.5em">{text}</a>')
+
+
+class Dashboard:
+    """The widgets and their logic.  ``self.widget`` is the page."""
+
+    def __init__(self, cache: ResultCache | None = None, backend: str | None = None,
+                 t_end: float = T_END):
+        import ipywidgets as W
+        self.W = W
+        self.cache = cache if cache is not None else ResultCache()
+        self.backend = backend or default_backend()
+        self.t_end = t_end
+        self.runs = []                 # overlay: [(RunSpec, light Result)]
+        self.current = None            # (RunSpec, Result, how)
+        self.renderer = None
+        self.last_error = None
+        self._thread = None
+        self._cancel = threading.Event()
+        self._lock = threading.RLock()  # matplotlib drawing, state changes
+        self._last_progress = 0.0
+        self.build_widgets()
+
+    # --- widgets -----------------------------------------------------------------------
+    def build_widgets(self):
+        W = self.W
+        wide = W.Layout(width="auto")
+        self.pond = W.Checkbox(value=True, description="pond behind the weir", indent=False,
+                               layout=W.Layout(width="14em"))
+        self.slope = W.FloatSlider(value=10.0, min=SLOPE_MIN, max=SLOPE_MAX, step=SLOPE_STEP,
+                                   description="bed slope (°)", readout_format=".0f",
+                                   continuous_update=False,
+                                   style={"description_width": "initial"},
+                                   layout=W.Layout(width="22em"))
+        self.resolution = W.Dropdown(options=[(r.label, r.name) for r in RESOLUTIONS.values()],
+                                     value="class", description="resolution",
+                                     layout=W.Layout(width="24em"))
+        self.dt = W.Dropdown(options=[(f"{d:g} s" + (" (the paper's)" if d == DT_DEFAULT
+                                                     else ""), d) for d in DT_CHOICES],
+                             value=DT_DEFAULT, description="time step dt",
+                             style={"description_width": "initial"})
+        advanced = W.Accordion(children=[W.VBox([
+            self.dt,
+            W.HTML("<small>Large time steps move particles by more than l0 per step "
+                   "(Courant number above 1): the engine stops such a run and says "
+                   "where.</small>")])], titles=("Advanced",), selected_index=None)
+        self.estimate_html = W.HTML(layout=wide)
+        self.run_button = W.Button(description="Run", button_style="success", icon="play",
+                                   tooltip="run the engine (or answer from the cache)")
+        self.cancel_button = W.Button(description="Cancel", button_style="warning",
+                                      icon="stop", disabled=True)
+        self.progress = W.FloatProgress(value=0.0, min=0.0, max=1.0, description="",
+                                        layout=W.Layout(width="24em"))
+        self.status = W.HTML(value="<span class='mps-status'>ready</span>", layout=wide)
+        self.message = W.HTML(value="", layout=wide)
+        self.readout_html = W.HTML(value="", layout=wide)
+        self.hydro_image = W.Image(format="png", layout=W.Layout(width="100%",
+                                                                 max_width="840px"))
+        self.overlay_html = W.HTML(value="", layout=wide)
+        self.clear_button = W.Button(description="Clear overlay", icon="trash",
+                                     tooltip="keep only the latest run")
+        self.downloads = W.HTML(value="", layout=wide)
+        self.play = W.Play(value=0, min=0, max=0, step=1, interval=150, description="play")
+        self.frame = W.IntSlider(value=0, min=0, max=0, description="frame",
+                                 continuous_update=True, layout=W.Layout(width="30em"))
+        W.jslink((self.play, "value"), (self.frame, "value"))
+        self.frame_image = W.Image(format="png", layout=W.Layout(width="100%",
+                                                                 max_width="960px"))
+
+        for w in (self.pond, self.slope, self.resolution, self.dt):
+            w.observe(self._on_change, names="value")
+        self.run_button.on_click(lambda _: self.start())
+        self.cancel_button.on_click(lambda _: self.cancel())
+        self.clear_button.on_click(lambda _: self.clear_overlay())
+        self.frame.observe(self._on_frame, names="value")
+
+        header = W.HTML(
+            "<h2 style='margin:0.2em 0'>Surge over a weir (MPS)</h2>"
+            "<p style='margin:0.2em 0'>A block of water is released at the top of a sloping "
+            "channel and runs over a weir at x = 6.0 m, with or without a pond behind it. "
+            "Compare the discharge at x = 4.0 m (upstream) and x = 6.02 m (over the weir): "
+            "does the pond make the peak over the weir larger or smaller?</p>")
+        controls = W.VBox([
+            W.HBox([self.pond, self.slope, self.resolution]),
+            advanced,
+            self.estimate_html,
+            W.HBox([self.run_button, self.cancel_button, self.progress]),
+            self.status, self.message])
+        anim = W.VBox([W.HTML("<b>Particles</b> (channel-aligned: x along the bed)"),
+                       W.HBox([self.play, self.frame]), self.frame_image])
+        hydro = W.VBox([W.HTML("<b>Hydrographs</b>"), self.readout_html, self.hydro_image,
+                        W.HBox([self.clear_button, self.downloads]), self.overlay_html])
+        self.widget = W.VBox([header, controls, anim, hydro],
+                             layout=W.Layout(max_width="1000px"))
+        self.widget.add_class("mps-dashboard")
+        self._update_estimate()
+
+    def _ipython_display_(self):
+        from IPython.display import display
+        display(self.widget)
+
+    # --- controls ----------------------------------------------------------------------
+    def spec(self) -> RunSpec:
+        return RunSpec(resolution=self.resolution.value, slope_deg=float(self.slope.value),
+                       pond=bool(self.pond.value), dt=float(self.dt.value), t_end=self.t_end)
+
+    def _on_change(self, _change=None):
+        self._update_estimate()
+
+    def _update_estimate(self):
+        try:
+            e = estimate(self.spec(), self.cache, self.backend)
+            cls = "mps-estimate mps-cached" if e["cached"] else "mps-estimate"
+            self.estimate_html.value = f"<span class='{cls}'>{html.escape(e['text'])}</span>"
+        except ValueError as err:
+            self.estimate_html.value = (f"<span class='mps-estimate mps-error' "
+                                        f"style='color:#b00'>{html.escape(str(err))}</span>")
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def start(self, spec: RunSpec | None = None):
+        """Start a run in a background thread (what Run does); returns the thread."""
+        if self.running:
+            return self._thread
+        spec = spec or self.spec()
+        self._cancel.clear()
+        self.run_button.disabled = True
+        self.cancel_button.disabled = False
+        self.message.value = ""
+        self.progress.value = 0.0
+        self.progress.bar_style = ""
+        self._set_status(f"starting: {spec.label()}")
+        self._thread = threading.Thread(target=self._work, args=(spec,), daemon=True,
+                                        name="mps-dashboard-run")
+        self._thread.start()
+        return self._thread
+
+    def cancel(self):
+        self._cancel.set()
+        self._set_status("cancelling…")
+
+    def wait(self, timeout=None) -> bool:
+        """Wait for the running run (tests); True if none is running any more."""
+        if self._thread is not None:
+            self._thread.join(timeout)
+        return not self.running
+
+    def clear_overlay(self):
+        with self._lock:
+            self.runs = self.runs[-1:] if self.current is None else \
+                [(self.current[0], _light(self.current[1]))]
+            self._draw_hydrographs()
+
+    # --- the run (background thread) ---------------------------------------------------
+    def _set_status(self, text, cls="mps-status"):
+        self.status.value = f"<span class='{cls}'>{html.escape(text)}</span>"
+
+    def _show_message(self, text, kind="error"):
+        colour = {"error": "#b00020", "info": "#555"}[kind]
+        self.message.value = (f"<div class='mps-message mps-{kind}' style='color:{colour};"
+                              f"white-space:pre-wrap'>{html.escape(text)}</div>")
+
+    def _on_progress(self, t, t_end, step, wall):
+        frac = min(max(t / t_end, 0.0), 1.0) if t_end > 0 else 0.0
+        self.progress.value = frac
+        left = wall * (1.0 - frac) / frac if frac > 0 else float("nan")
+        left_text = f"about {_duration(left)} left" if np.isfinite(left) else ""
+        self._set_status(f"running: t = {t:.2f} s of {t_end:.2f} s simulated · "
+                         f"{wall:.0f} s elapsed · {left_text}", "mps-status mps-running")
+
+    def _work(self, spec: RunSpec):
+        t0 = time.perf_counter()
+        try:
+            result, how = run_spec(spec, self.cache, backend=self.backend,
+                                   progress=self._on_progress, cancel=self._cancel.is_set)
+            took = time.perf_counter() - t0
+            self.progress.value = 1.0
+            self.progress.bar_style = "success"
+            self._show_result(spec, result, how)
+            where = {"cache": "from the cache", "shared": "computed by another session",
+                     "computed": "computed"}[how]
+            self._set_status(f"done: {spec.label()} ({where}, {took:.1f} s)",
+                             "mps-status mps-done")
+        except Cancelled as e:
+            self.progress.bar_style = "warning"
+            self._set_status(f"cancelled: {spec.label()}", "mps-status mps-cancelled")
+            self._show_message(f"Run cancelled ({e}). Nothing was stored.", "info")
+        except SimulationUnstable as e:
+            self.last_error = e
+            self.progress.bar_style = "danger"
+            self._set_status(f"unstable: {spec.label()}", "mps-status mps-failed")
+            self._show_message(f"The run went unstable and was stopped:\n{e}\n"
+                               "The particles recorded up to then are shown; the hydrograph "
+                               "and the overlay keep the last good run.")
+            if e.result is not None and len(e.result.snapshots.get("t", [])):
+                self._show_frames(e.result)
+        except ValueError as e:
+            self.last_error = e
+            self.progress.bar_style = "danger"
+            self._set_status("not run: invalid input", "mps-status mps-failed")
+            self._show_message(f"Invalid input: {e}")
+        except Exception as e:     # never let a run take the page down
+            self.last_error = e
+            self.progress.bar_style = "danger"
+            self._set_status("failed", "mps-status mps-failed")
+            self._show_message(f"The run failed: {type(e).__name__}: {e}")
+            traceback.print_exc()
+        finally:
+            self.run_button.disabled = False
+            self.cancel_button.disabled = True
+            try:
+                self._update_estimate()
+            except Exception:
+                traceback.print_exc()
+
+    # --- views -------------------------------------------------------------------------
+    def _show_result(self, spec, result, how):
+        with self._lock:
+            self.current = (spec, result, how)
+            self.runs = [(s, r) for s, r in self.runs if s != spec]
+            self.runs.append((spec, _light(result)))
+            self.runs = self.runs[-MAX_OVERLAY:]
+            pk = readout(result)
+            self.readout_html.value = _readout_html(pk)
+            self._draw_hydrographs()
+            self._show_frames(result)
+
+    def _draw_hydrographs(self):
+        if not self.runs:
+            self.hydro_image.value = b""
+            self.overlay_html.value = ""
+            self.downloads.value = ""
+            return
+        png = hydrograph_png([(s.label(), r) for s, r in self.runs])
+        self.hydro_image.value = png
+        self.overlay_html.value = _overlay_html(self.runs)
+        spec, result = self.runs[-1]
+        csv = hydrograph_csv(result).encode()
+        self.downloads.value = (
+            data_link(csv, "text/csv", f"hydrograph_{spec.slug()}.csv",
+                      "download hydrograph (CSV)", "mps-download-csv") +
+            data_link(png, "image/png", f"hydrograph_{spec.slug()}.png",
+                      "download figure (PNG)", "mps-download-png"))
+
+    def _show_frames(self, result):
+        with self._lock:
+            self.renderer = FrameRenderer(result)
+            n = self.renderer.n_frames
+            self.play.playing = False
+            self.frame.max = self.play.max = n - 1
+            # the last frame first: where the water went
+            self.frame.value = n - 1
+            self.frame_image.value = self.renderer.png(n - 1)
+
+    def _on_frame(self, change):
+        try:
+            with self._lock:
+                if self.renderer is not None:
+                    self.frame_image.value = self.renderer.png(change["new"])
+        except Exception:
+            traceback.print_exc()
+
+
+def _readout_html(pk) -> str:
+    def span(key, value, fmt):
+        return (f"<span class='mps-{key}' data-value='{value!r}'>"
+                f"{format(value, fmt) if value is not None else '—'}</span>")
+    ratio = pk["peak_ratio"]
+    return ("<div class='mps-readout' style='font-size:1.1em'>"
+            f"peak at x = 4.0 m: {span('peak-in', pk['peak_q_in'], '.3f')} m²/s "
+            f"(t = {pk['t_peak_in']:.2f} s) · "
+            f"peak at x = 6.02 m: {span('peak-weir', pk['peak_q_weir'], '.3f')} m²/s "
+            f"(t = {pk['t_peak_weir']:.2f} s) · "
+            f"ratio 6.02 m / 4.0 m: <b>{span('peak-ratio', ratio, '.2f')}</b></div>")
+
+
+def _overlay_html(runs) -> str:
+    from matplotlib.colors import to_hex
+    rows = []
+    for i, (spec, res) in enumerate(runs):
+        pk = readout(res)
+        ratio = pk["peak_ratio"]
+        colour = to_hex(f"C{i % 10}")
+        rows.append(f"<tr class='mps-overlay-row'><td style='color:{colour}'>&#9632; {i + 1}</td>"
+                    f"<td>{html.escape(spec.label())}</td><td>{pk['peak_q_in']:.3f}</td>"
+                    f"<td>{pk['peak_q_weir']:.3f}</td>"
+                    f"<td>{'—' if ratio is None else format(ratio, '.2f')}</td></tr>")
+    return ("<table class='mps-overlay' style='border-collapse:collapse'>"
+            "<tr><th>#</th><th>run</th><th>peak 4.0 m</th><th>peak 6.02 m</th>"
+            "<th>ratio</th></tr>" + "".join(rows) + "</table>")
+
+
+def build(cache_folder=None, backend=None, t_end: float = T_END) -> Dashboard:
+    """The dashboard (what app/dashboard.ipynb shows)."""
+    cache = ResultCache(cache_folder) if cache_folder is not None else ResultCache()
+    return Dashboard(cache=cache, backend=backend, t_end=t_end)
