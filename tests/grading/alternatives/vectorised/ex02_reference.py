@@ -1,0 +1,21 @@
+"""ex02_reference: a correct solution over all N x N pairs with numpy."""
+import numpy as np
+
+from ex01_weight import weight
+
+
+def _lattice_distances(l0, re):
+    m = int(np.ceil(re / l0))
+    ix, iy = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
+    keep = (ix != 0) | (iy != 0)
+    return l0 * np.hypot(ix[keep], iy[keep])
+
+
+def reference_density(l0, re):
+    return float(np.sum(weight(_lattice_distances(l0, re), re)))
+
+
+def reference_lambda(l0, re):
+    r = _lattice_distances(l0, re)
+    w = weight(r, re)
+    return float(np.sum(r ** 2 * w) / np.sum(w))

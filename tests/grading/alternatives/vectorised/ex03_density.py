@@ -1,0 +1,12 @@
+"""ex03_density: a correct solution over all N x N pairs with numpy."""
+import numpy as np
+
+
+def number_density(pos, re):
+    pos = np.asarray(pos, dtype=float)
+    d = pos[None, :, :] - pos[:, None, :]
+    r = np.hypot(d[..., 0], d[..., 1])
+    np.fill_diagonal(r, np.inf)          # leave out j = i
+    with np.errstate(divide="ignore"):
+        w = np.where(r < re, re / r - 1.0, 0.0)
+    return w.sum(axis=1)

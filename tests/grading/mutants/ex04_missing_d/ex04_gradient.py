@@ -1,0 +1,18 @@
+"""MUTANT ex04_missing_d: 1/n0 instead of d/n0.
+
+A deliberately wrong ex04_gradient.py; every other module of this folder is correct.
+"""
+import numpy as np
+
+
+def gradient(pos, phi, re, n0):
+    pos = np.asarray(pos, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    d = pos[None, :, :] - pos[:, None, :]          # d[i, j] = r_j - r_i
+    r2 = np.sum(d * d, axis=-1)
+    np.fill_diagonal(r2, np.inf)
+    r = np.sqrt(r2)
+    w = np.where(r < re, re / r - 1.0, 0.0)
+    dphi = phi[None, :] - phi[:, None]              # phi_j - phi_i
+    f = dphi / r2 * w
+    return 1.0 / n0 * np.einsum("ij,ijk->ik", f, d)

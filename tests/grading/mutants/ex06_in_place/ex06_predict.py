@@ -1,0 +1,14 @@
+"""MUTANT ex06_in_place: right numbers, but vel and pos are changed in place (+=).
+
+A deliberately wrong ex06_predict.py; every other module of this folder is correct.
+"""
+import numpy as np
+
+from ex05_laplacian import laplacian
+
+
+def predict(pos, vel, dt, nu, g, re, n0, lam):
+    acc = nu * laplacian(pos, vel, re, n0, lam) + np.asarray(g)
+    vel += dt * acc
+    pos += dt * vel
+    return pos, vel

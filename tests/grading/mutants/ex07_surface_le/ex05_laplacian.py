@@ -1,0 +1,2 @@
+"""Correct ex05_laplacian, taken from the reference (the wrong module of this folder is ex07_pressure.py)."""
+from mps.reference import laplacian  # noqa: F401
