@@ -45,8 +45,11 @@ PYODIDE_FILES = ("pyodide.mjs", "pyodide.asm.mjs", "pyodide.asm.wasm", "python_s
                  "pyodide-lock.json")
 #: engine modules the browser does not get: numba (fast path) and matplotlib (plotting)
 LIVE_EXCLUDE = ("fast.py", "plotting.py")
-#: the live mode gives up when numpy has not loaded after this many seconds
+#: the live mode gives up when the Pyodide distribution has not shown within this many
+#: seconds that it has numpy (the issue: "says so within 10 s") ...
 LIVE_TIMEOUT = 9.0
+#: ... and when, numpy being there, Pyodide and numpy have not loaded within this many
+LIVE_LOAD_TIMEOUT = 120.0
 
 
 def log(msg):
@@ -268,7 +271,7 @@ def write_live_zip(out: Path):
 
 def resolve_pyodide_url(value, out: Path) -> str:
     """The live mode's Pyodide: None -> the page's own runtime (no numpy: the notice);
-    an http(s) URL as given; a local folder holding a full distribution is copied to
+    an http(s) URL as given; a local folder holding a full distribution is linked as
     ``out/pyodide-full/``."""
     if value is None:
         return "./pyodide/"
@@ -279,21 +282,25 @@ def resolve_pyodide_url(value, out: Path) -> str:
         raise ValueError(f"--pyodide-url={value!r}: a local folder must hold a Pyodide "
                          f"distribution (pyodide.mjs, pyodide-lock.json and the wheels)")
     dst = out / "pyodide-full"
-    if dst.exists():
+    if dst.is_symlink() or dst.is_file():
+        dst.unlink()
+    elif dst.exists():
         shutil.rmtree(dst)
-    shutil.copytree(src, dst)
+    # a link, not a copy: a full distribution is hundreds of MB (copy with `cp -rL` to deploy)
+    os.symlink(src.resolve(), dst, target_is_directory=True)
     return "./pyodide-full/"
 
 
 def build(out=DEFAULT_OUT, slopes=FULL_SLOPES, t_end=T_END, frame_interval=FRAME_INTERVAL,
           backend="auto", cache=None, jobs=1, pyodide_url=None, runtime_dir=DEFAULT_RUNTIME,
-          live_timeout=LIVE_TIMEOUT) -> dict:
+          live_timeout=LIVE_TIMEOUT, live_load_timeout=LIVE_LOAD_TIMEOUT) -> dict:
     """Everything `python -m app.web build` does; returns the summary it writes to
     ``out/site.json``."""
     from mps.params import check_positive
     t_end = check_positive("t_end", t_end, 30.0)
     frame_interval = check_positive("frame_interval", frame_interval, 1.0)
     live_timeout = check_positive("live_timeout", live_timeout, 9.5)
+    live_load_timeout = check_positive("live_load_timeout", live_load_timeout, 3600.0)
     if not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs={jobs!r} must be a whole number >= 1")
     out = Path(out)
@@ -308,7 +315,8 @@ def build(out=DEFAULT_OUT, slopes=FULL_SLOPES, t_end=T_END, frame_interval=FRAME
     for f in PAGE_FILES:
         shutil.copy2(HERE / f, out / f)
     site = {"pyodide_url": resolve_pyodide_url(pyodide_url, out),
-            "live_timeout_s": live_timeout, "runtime": RUNTIME,
+            "live_timeout_s": live_timeout, "live_load_timeout_s": live_load_timeout,
+            "runtime": RUNTIME,
             "bundle": {"file": "explore.bin", "bytes": summary["bytes"],
                        "runs": summary["runs"], "slopes": list(slopes), "t_end": t_end,
                        "frame_interval": frame_interval},
@@ -340,10 +348,13 @@ def add_build_args(p: argparse.ArgumentParser):
     p.add_argument("--pyodide-url", default=None,
                    help="a full Pyodide distribution for the live mode: an http(s) URL "
                         "(e.g. https://cdn.jsdelivr.net/pyodide/v314.0.8/full/) or a local "
-                        "folder (copied into the build); default: the page's own runtime, "
+                        "folder (linked into the build); default: the page's own runtime, "
                         "which has no numpy")
     p.add_argument("--live-timeout", type=float, default=LIVE_TIMEOUT,
-                   help="seconds the live mode waits for numpy before it gives up (<= 9.5)")
+                   help="seconds the live mode waits for the Pyodide distribution to show "
+                        "it has numpy before it gives up (<= 9.5)")
+    p.add_argument("--live-load-timeout", type=float, default=LIVE_LOAD_TIMEOUT,
+                   help="seconds it then waits for Pyodide and numpy to load")
     p.add_argument("--runtime-dir", default=str(DEFAULT_RUNTIME), help=argparse.SUPPRESS)
 
 
@@ -352,5 +363,6 @@ def build_from_args(args) -> int:
         parse_slopes(args.slopes) if args.slopes else FULL_SLOPES)
     build(out=args.out, slopes=slopes, t_end=args.t_end, frame_interval=args.frame_interval,
           backend=args.backend, cache=args.cache, jobs=args.jobs, pyodide_url=args.pyodide_url,
-          runtime_dir=args.runtime_dir, live_timeout=args.live_timeout)
+          runtime_dir=args.runtime_dir, live_timeout=args.live_timeout,
+          live_load_timeout=args.live_load_timeout)
     return 0

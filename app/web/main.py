@@ -264,9 +264,16 @@ class App:
                                         f"in explore mode (the precomputed runs above).")
 
     def on_live_timeout(self):
-        if self.live is not None and not self.live["ready"]:
-            self.unavailable("numpy could not be loaded from "
+        lv = self.live
+        if lv is None or lv["ready"]:
+            return
+        if lv.get("found"):
+            self.unavailable("Pyodide and numpy did not load from "
                              f"{self.site['pyodide_url']} within "
+                             f"{self.site.get('live_load_timeout_s', 120.0):g} s")
+        else:
+            self.unavailable("numpy could not be loaded from "
+                             f"{self.site['pyodide_url']}: no answer within "
                              f"{self.site.get('live_timeout_s', 9.0):g} s")
 
     def on_worker_error(self, evt):
@@ -289,6 +296,15 @@ class App:
         kind = d.type
         if kind == "status":
             self.live_status("loading" if not self.live["ready"] else "running", d.text)
+        elif kind == "found":
+            # the distribution has numpy: downloading Pyodide and numpy may take a while
+            # online, so the short deadline gives way to the (longer) load deadline
+            window.clearTimeout(self.live["timer"])
+            load = float(self.site.get("live_load_timeout_s", 120.0))
+            self.live["found"] = True
+            self.live["timer"] = window.setTimeout(self.live["ontimeout"], int(load * 1000))
+            self.live_status("loading", f"numpy found ({d.file}); loading Pyodide and numpy "
+                                        f"in the worker (gives up after {load:g} s)\u2026")
         elif kind == "ready":
             self.live["ready"] = True
             window.clearTimeout(self.live["timer"])

@@ -1,7 +1,8 @@
 // Live mode's web worker: Pyodide with numpy, then the engine's numpy path on the class scene.
 //
 // Message in:  {cmd: "run", pyodide_url, slope_deg, pond, t_end}
-// Messages out: {type: "status", text} | {type: "ready", numpy} | {type: "progress", t, t_end,
+// Messages out: {type: "status", text} | {type: "found", file} (numpy's wheel is there) |
+//   {type: "ready", numpy} | {type: "progress", t, t_end,
 //   step, wall} | {type: "done", bytes (Uint8Array: a one-run container, see page.py)} |
 //   {type: "error", phase, message}
 // Before booting Pyodide (seconds of work) the worker checks that the distribution lists
@@ -28,6 +29,7 @@ async function run(m) {
     throw new Error(`numpy is not in the Pyodide distribution at ${base} ` +
                     `(${np.file_name}: HTTP ${head.status})`);
   }
+  post({ type: "found", file: base + np.file_name });
   phase = "pyodide";
   post({ type: "status", text: "Starting Pyodide in the worker" });
   const { loadPyodide } = await import(base + "pyodide.mjs");
@@ -57,8 +59,14 @@ sys.path.insert(0, "/home/pyodide/live")
 from app.web.live import run_live
 run_live(request["slope_deg"], request["pond"], request["t_end"], progress=post_progress)
 `);
-  const bytes = out.toJs();
-  out.destroy();
+  let bytes;
+  const buf = out.getBuffer("u8");
+  try {
+    bytes = buf.data.slice();  // a copy that outlives the Python object
+  } finally {
+    buf.release();
+    out.destroy();
+  }
   post({ type: "done", bytes }, [bytes.buffer]);
 }
 

@@ -1,0 +1,353 @@
+"""The PyScript page in headless Chromium (Playwright), offline.
+
+The session builds the page with the CI grid (``python -m app.web build --quick``: 2
+slopes x pond on/off, t_end 3 s, about 30 s with numba; the runs are cached in
+app/web/build/cache) into a temporary folder, serves it with ``python -m app.web serve``
+on a free port and drives it.  Every request of every page is recorded; anything not on
+127.0.0.1 is aborted and fails the test.  numpy cannot be loaded in the browser here, so
+the live mode is tested for its failure path (the notice, within 10 s); its computation
+is tested in CPython (tests/test_web.py).
+"""
+from __future__ import annotations
+
+import base64
+import hashlib
+import io
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from app.web import page
+from conftest import free_port
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parent.parent
+#: boot of Pyodide + PyScript from the local runtime: 5-8 s measured in headless Chromium
+#: on this 2-core machine; a generous bound so a loaded CI machine does not fail it
+BOOT_TIMEOUT_MS = 90_000
+#: the issue's rule: when numpy cannot be loaded the page says so within 10 s
+NOTICE_LIMIT_S = 10.0
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory):
+    out = tmp_path_factory.mktemp("web") / "build"
+    env = {**os.environ, "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS", "1")}
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "app.web", "build", "--quick", "--out",
+                           str(out), "--cache", str(ROOT / "app/web/build/cache")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    print(f"\nbuild --quick: {time.perf_counter() - t0:.1f} s\n{proc.stdout}")
+    return out
+
+
+@pytest.fixture(scope="session")
+def server(site):
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "app.web", "serve", "--port", str(port),
+                             "--dir", str(site), "--quiet"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 30
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            if proc.poll() is not None or time.time() > deadline:
+                proc.kill()
+                pytest.fail(f"the server did not start: {proc.stdout.read()}")
+            time.sleep(0.1)
+    yield f"http://127.0.0.1:{port}/"
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+@pytest.fixture(scope="session")
+def bundle(site):
+    return page.Bundle((site / "explore.bin").read_bytes())
+
+
+class Recorder:
+    """Records every request of a context; aborts (and keeps) those not on the server."""
+
+    def __init__(self, context, base):
+        self.base, self.all, self.outside, self.errors = base, [], [], []
+        context.on("request", lambda r: self.all.append(r.url))
+        context.route("**/*", self._route)
+
+    def _route(self, route):
+        url = route.request.url
+        if url.startswith(self.base) or url.startswith("data:"):
+            route.continue_()
+        else:
+            self.outside.append(url)
+            route.abort()
+
+
+def open_page(browser, base):
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    rec = Recorder(context, base)
+    pg = context.new_page()
+    pg.on("pageerror", lambda e: rec.errors.append(str(e)))
+    pg.goto(base)
+    wait_ready(pg)
+    return context, pg, rec
+
+
+def wait_ready(pg):
+    pg.wait_for_selector('#status[data-state="ready"], #status[data-state="error"]',
+                         timeout=BOOT_TIMEOUT_MS)
+    assert pg.get_attribute("#status", "data-state") == "ready", pg.text_content("#status")
+
+
+@pytest.fixture(scope="module")
+def booted(browser, server):
+    context, pg, rec = open_page(browser, server)
+    yield pg, rec
+    context.close()
+
+
+def canvas_png(pg, which="#scene"):
+    url = pg.eval_on_selector(which, "c => c.toDataURL('image/png')")
+    return base64.b64decode(url.split(",", 1)[1])
+
+
+def set_range(pg, selector, index):
+    """Move a range input to ``index`` with the keyboard (Home, then ArrowRight)."""
+    pg.focus(selector)
+    pg.keyboard.press("Home")
+    for _ in range(index):
+        pg.keyboard.press("ArrowRight")
+
+
+def set_pond(pg, on):
+    if pg.is_checked("#pond") != on:
+        pg.click("#pond")
+
+
+def test_page_boots_offline_from_the_local_runtime(booted, server, artifacts_dir):
+    pg, rec = booted
+    assert rec.outside == [], f"requests outside 127.0.0.1: {rec.outside}"
+    assert all(u.startswith(server) for u in rec.all)
+    assert any(u.startswith(server + "pyodide/pyodide.asm.wasm") for u in rec.all)
+    assert any(u.startswith(server + "pyscript/core.js") for u in rec.all)
+    assert any(u.startswith(server + "explore.bin") for u in rec.all)
+    assert rec.errors == []
+    # the page's Python ran in Pyodide's Python 3.14
+    assert "Python 3.14" in pg.text_content("#load-info")
+    pg.screenshot(path=os.path.join(artifacts_dir, "web_page.png"), full_page=True)
+
+
+def test_readouts_equal_the_bundle(booted, bundle):
+    pg, rec = booted
+    for i, slope in enumerate(bundle.slopes):
+        for pond in (True, False):
+            set_range(pg, "#slope", i)
+            set_pond(pg, pond)
+            pk = bundle.header["runs"][[r["key"] for r in bundle.header["runs"]]
+                                       .index(page.run_key(slope, pond))]["peaks"]
+            assert pg.get_attribute("#scene", "data-run") == page.run_key(slope, pond)
+            assert pg.text_content("#slope-label") == f"{slope:g}\u00b0"
+            got = {k: pg.text_content("#" + k) for k in
+                   ("ro-qin", "ro-tin", "ro-qweir", "ro-tweir", "ro-ratio", "ro-run")}
+            assert got["ro-run"] == f"slope {slope:g}\u00b0, pond {'on' if pond else 'off'}"
+            assert got["ro-qin"] == f"{pk['peak_q_in']:.3f}"
+            assert got["ro-tin"] == f"{pk['t_peak_in']:.2f}"
+            assert got["ro-qweir"] == f"{pk['peak_q_weir']:.3f}"
+            assert got["ro-tweir"] == f"{pk['t_peak_weir']:.2f}"
+            ratio = pk["peak_ratio"]
+            assert got["ro-ratio"] == (f"{ratio:.3f}" if ratio is not None else "-")
+            # the stored peak is the maximum of the stored (smoothed) hydrograph
+            h = bundle.get(slope, pond).hydro
+            assert max(h["q_in"]) == pytest.approx(pk["peak_q_in"], abs=1e-6)
+            assert max(h["q_weir"]) == pytest.approx(pk["peak_q_weir"], abs=1e-6)
+    # the runs differ, so the readouts above really changed with the controls
+    texts = {json.dumps(r["peaks"], sort_keys=True) for r in bundle.header["runs"]}
+    assert len(texts) == len(bundle.header["runs"])
+    assert rec.errors == []
+
+
+def test_controls_change_the_animation(booted, bundle):
+    pg, rec = booted
+    set_range(pg, "#slope", 0)
+    set_pond(pg, True)
+    set_range(pg, "#frame", 0)
+    first = canvas_png(pg)
+    hydro0 = canvas_png(pg, "#hydro")
+    run = bundle.get(bundle.slopes[0], True)
+    assert pg.text_content("#ro-t") == f"{run.t[0]:.2f} s"
+    # scrub to the end: another picture, the time readout, fewer particles (outflow)
+    pg.focus("#frame")
+    pg.keyboard.press("End")
+    last = run.n_frames - 1
+    assert pg.get_attribute("#scene", "data-frame") == str(last)
+    assert pg.text_content("#ro-t") == f"{run.t[last]:.2f} s"
+    c = run.count(last)
+    assert pg.text_content("#ro-count") == f"{c[1]} block + {c[2]} pond"
+    end = canvas_png(pg)
+    assert end != first
+    assert canvas_png(pg, "#hydro") != hydro0  # the time cursor moved
+    # pond off: another run, no pond particles
+    set_pond(pg, False)
+    assert pg.get_attribute("#scene", "data-run") == page.run_key(bundle.slopes[0], False)
+    assert pg.text_content("#ro-count").endswith("+ 0 pond")
+    assert canvas_png(pg) != end
+    # another slope: another picture at the same frame
+    dry = canvas_png(pg)
+    set_range(pg, "#slope", 1)
+    assert canvas_png(pg) != dry
+    # play from the start: the frame advances by itself, pause stops it
+    pg.focus("#frame")
+    pg.keyboard.press("Home")
+    pg.click("#play")
+    pg.wait_for_function("document.getElementById('scene').dataset.frame >= 5",
+                         timeout=10_000)
+    pg.click("#play")
+    stopped = pg.get_attribute("#scene", "data-frame")
+    pg.wait_for_timeout(300)
+    assert pg.get_attribute("#scene", "data-frame") == stopped
+    assert rec.errors == []
+
+
+def test_missing_numpy_notice_instead_of_a_hang(booted, bundle):
+    pg, rec = booted
+    pg.fill("#live-slope", "12.5")  # not on the bundle's grid
+    t0 = time.perf_counter()
+    pg.click("#live-run")
+    pg.wait_for_selector('#live-status[data-state="unavailable"]',
+                         timeout=NOTICE_LIMIT_S * 1000)
+    elapsed = time.perf_counter() - t0
+    text = pg.text_content("#live-status")
+    assert "not available" in text and "numpy" in text and "explore mode" in text
+    assert elapsed < NOTICE_LIMIT_S
+    print(f"\nmissing-numpy notice after {elapsed:.2f} s: {text}")
+    # explore mode still works and the live button can be tried again
+    assert pg.get_attribute("#status", "data-state") == "ready"
+    assert pg.is_enabled("#live-run")
+    pg.focus("#frame")
+    pg.keyboard.press("Home")
+    pg.keyboard.press("ArrowRight")
+    assert pg.get_attribute("#scene", "data-frame") == "1"
+    # a run that is in the bundle is shown from it, without the worker
+    pg.fill("#live-slope", f"{bundle.slopes[0]:g}")
+    pg.click("#live-run")
+    assert "in the explore bundle" in pg.text_content("#live-status")
+    assert pg.get_attribute("#scene", "data-run").startswith(
+        page.run_key(bundle.slopes[0], True))
+    assert rec.outside == [] and rec.errors == []
+
+
+def test_stalled_pyodide_download_gives_up_within_10_s(booted):
+    """A distribution that never answers (a network that drops packets): the watchdog."""
+    pg, rec = booted
+    stalled = []
+    pattern = "**/pyodide/pyodide-lock.json"
+    pg.route(pattern, lambda route: stalled.append(route))  # never answered
+    try:
+        pg.fill("#live-slope", "13.5")
+        t0 = time.perf_counter()
+        pg.click("#live-run")
+        pg.wait_for_selector('#live-status[data-state="unavailable"]',
+                             timeout=NOTICE_LIMIT_S * 1000)
+        elapsed = time.perf_counter() - t0
+    finally:
+        for r in stalled:
+            r.abort()
+        pg.unroute(pattern)
+    assert stalled, "the worker's request was not held back"
+    assert "within 9 s" in pg.text_content("#live-status")
+    assert 8.0 < elapsed < NOTICE_LIMIT_S
+    assert pg.get_attribute("#status", "data-state") == "ready"
+    assert rec.errors == []
+
+
+def test_cold_and_warm_load_times(browser, server, artifacts_dir):
+    context, pg, rec = open_page(browser, server)
+    try:
+        cold = int(pg.get_attribute("#status", "data-ready-ms"))
+        bundle_ms = int(pg.get_attribute("#status", "data-bundle-ms"))
+        size = int(pg.get_attribute("#status", "data-bundle-bytes"))
+        pg.reload()
+        wait_ready(pg)
+        warm = int(pg.get_attribute("#status", "data-ready-ms"))
+    finally:
+        context.close()
+    times = {"cold_ms": cold, "warm_ms": warm, "bundle_fetch_parse_ms": bundle_ms,
+             "bundle_bytes": size}
+    with open(os.path.join(artifacts_dir, "web_load_times.json"), "w") as fh:
+        json.dump(times, fh, indent=1)
+    print(f"\nload times: {times}")
+    assert rec.outside == [] and rec.errors == []
+    assert 0 < warm and 0 < cold < BOOT_TIMEOUT_MS
+    assert bundle_ms < 2000  # "compact enough to load in about a second"
+
+
+def _fake_numpy_wheel():
+    """A pure-Python stand-in named numpy: it imports (so Pyodide's loadPackage and the
+    worker's `import numpy` succeed) and fails on first use with a recognisable message."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("numpy/__init__.py",
+                   "__version__ = '0.0+fake'\n"
+                   "def __getattr__(name):\n"
+                   "    raise AttributeError(f'fake numpy has no {name!r}')\n")
+        di = "numpy-2.4.6.dist-info/"
+        z.writestr(di + "METADATA", "Metadata-Version: 2.1\nName: numpy\nVersion: 2.4.6\n")
+        z.writestr(di + "WHEEL", "Wheel-Version: 1.0\nGenerator: test\n"
+                                 "Root-Is-Purelib: true\nTag: py3-none-any\n")
+        z.writestr(di + "RECORD", "")
+    return buf.getvalue()
+
+
+def test_worker_reaches_the_engine_when_a_numpy_loads(booted, site):
+    """The live path past the numpy check, with a fake numpy served in place of the real
+    one (none can be had here): the worker boots Pyodide, loads "numpy", reports it,
+    unpacks live.zip and runs `app.web.live.run_live`, whose first numpy use fails: the
+    page must show that failure as a live-run error and stay in explore mode."""
+    pg, rec = booted
+    wheel = _fake_numpy_wheel()
+    lock = json.loads((site / "pyodide/pyodide-lock.json").read_text())
+    entry = lock["packages"]["numpy"]
+    entry["sha256"] = hashlib.sha256(wheel).hexdigest()
+    served = []
+
+    def lock_route(route):
+        served.append(route.request.url)
+        route.fulfill(status=200, content_type="application/json", body=json.dumps(lock))
+
+    def wheel_route(route):
+        served.append(route.request.method + " " + route.request.url)
+        route.fulfill(status=200, content_type="application/octet-stream", body=wheel)
+
+    lock_pat, wheel_pat = "**/pyodide/pyodide-lock.json", "**/pyodide/" + entry["file_name"]
+    pg.route(lock_pat, lock_route)
+    pg.route(wheel_pat, wheel_route)
+    try:
+        pg.fill("#live-slope", "14.5")
+        pg.fill("#live-tend", "0.05")
+        pg.click("#live-run")
+        pg.wait_for_selector('#live-status[data-state="running"], '
+                             '#live-status[data-state="error"], '
+                             '#live-status[data-state="unavailable"]', timeout=60_000)
+        pg.wait_for_selector('#live-status[data-state="error"], '
+                             '#live-status[data-state="unavailable"], '
+                             '#live-status[data-state="done"]', timeout=60_000)
+    finally:
+        pg.unroute(lock_pat)
+        pg.unroute(wheel_pat)
+    text = pg.text_content("#live-status")
+    assert pg.get_attribute("#live-status", "data-state") == "error", text
+    assert "Live run failed" in text and "fake numpy has no" in text
+    assert any(s.startswith("GET ") for s in served)  # loadPackage fetched the wheel
+    assert pg.is_enabled("#live-run") and not pg.is_enabled("#live-cancel")
+    assert pg.get_attribute("#status", "data-state") == "ready"
+    assert rec.outside == [] and rec.errors == []
