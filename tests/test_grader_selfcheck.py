@@ -155,3 +155,37 @@ def test_missing_folder_is_a_usage_error():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 4, proc.stdout + proc.stderr
     assert "--student=no/such/folder: no such folder" in proc.stdout + proc.stderr
+
+
+def test_reference_rejects_bad_input_naming_the_parameter():
+    import numpy as np
+    from mps import reference as R
+    pos = np.array([[0.0, 0.0], [0.01, 0.0]])
+    cases = [(lambda: R.weight(0.5, -1.0), "re"),
+             (lambda: R.reference_density(0.0, 0.042), "l0"),
+             (lambda: R.number_density(np.zeros((3, 3)), 0.042), "pos"),
+             (lambda: R.gradient(pos, np.zeros(3), 0.042, 6.5), "phi"),
+             (lambda: R.laplacian(pos, np.zeros(2), 0.062, -1.0, 1e-3), "n0"),
+             (lambda: R.predict(pos, np.zeros((2, 2)), 1e-3, 1e-6, np.zeros(3), 0.062, 19.0,
+                                1e-3), "g"),
+             (lambda: R.pressure(pos, 0.0, 1000, 0.97, 0.042, 6.5, 0.062, 19.0, 1e-3), "dt"),
+             (lambda: R.correct(pos, np.zeros((2, 2)), np.zeros(2), 1e-3, -1.0, 0.042, 6.5),
+              "rho")]
+    for call, name in cases:
+        with pytest.raises(ValueError, match=rf"^{name} "):
+            call()
+
+
+def test_reference_pressure_refuses_a_region_without_free_surface():
+    """Eq. (8) alone is singular where no inner particle reaches a surface particle: a
+    tightly packed 3 x 3 cluster has n > beta n0 everywhere (no Dirichlet boundary)."""
+    import numpy as np
+    from mps import reference as R
+    l0 = 0.02
+    ix, iy = np.meshgrid(np.arange(3), np.arange(3))
+    pos = 0.3 * l0 * np.column_stack([ix.ravel(), iy.ravel()]).astype(float)
+    n0 = R.reference_density(l0, 2.1 * l0)
+    assert np.all(R.number_density(pos, 2.1 * l0) >= 0.97 * n0)
+    with pytest.raises(ValueError, match="no chain of neighbours"):
+        R.pressure(pos, 1e-3, 1000.0, 0.97, 2.1 * l0, n0, 3.1 * l0,
+                   R.reference_density(l0, 3.1 * l0), R.reference_lambda(l0, 3.1 * l0))

@@ -35,11 +35,18 @@ _CONFIG = {}   # the running Config, for the report hook (which is only given th
 
 def pytest_addoption(parser):
     group = parser.getgroup("mps-grading", "MPS exercise grader (tests/grading)")
-    group.addoption("--student", action="append", default=None, metavar="FOLDER",
-                    help="folder holding ex01_weight.py ... ex08_correct.py to grade "
-                         "(repeat to grade several); default: mps.reference")
-    group.addoption("--grading-report", default=None, metavar="PATH",
-                    help="write every test outcome of every graded folder to PATH (JSON)")
+    options = [("--student", dict(action="append", default=None, metavar="FOLDER",
+                                  help="folder holding ex01_weight.py ... ex08_correct.py to "
+                                       "grade (repeat to grade several); default: "
+                                       "mps.reference")),
+               ("--grading-report", dict(default=None, metavar="PATH",
+                                         help="write every test outcome of every graded "
+                                              "folder to PATH (JSON)"))]
+    for name, kw in options:
+        try:
+            group.addoption(name, **kw)
+        except ValueError:   # already declared by a root conftest that forwards to us
+            pass
 
 
 def _give_back_the_name_conftest(config):
