@@ -1,28 +1,36 @@
-"""The numba path: the same step as `mps.step`, compiled, with cell lists and fused loops.
+"""The numba path: the same step as `mps.step`, compiled, serial, with no per-step search.
 
 Stage by stage it computes what the numpy reference computes (tests hold the two to
-1e-9); the loops are fused where that saves a pass over the neighbours:
+1e-9).  What makes it fast (see ``NumbaBackend`` and the benchmark note):
 
-- `_visc_predict`: stages 1-2 (viscosity (6) + gravity, then u*, r*), cell loop at r^k;
-- `_collision`: stage 3, cell loop at r*;
-- `_neighbor_csr`: one neighbour list within re_lap at r** (after collision) that serves
-  stages 4-10;
-- `_density`: stage 4 (number density n*; with the 'mixed' source also div u*);
-- `_connect`: stage 8's Dirichlet-connectivity check (breadth-first search);
-- `_assemble`: stages 6-8, the sparse rows of Eq. (8) for inner particles (CSR);
-- `_pcg`: stage 9, Jacobi-preconditioned conjugate gradients, warm-started;
-- `_min_pressure`, `_correct`: stages 9-10 (P-hat, gradient (3), correction);
-- `_outflow`: stage 11 and the Courant number.
+- one **Verlet candidate list** (radius re_lap + skin, rows sorted by particle index)
+  serves all three neighbour searches of a step (r^k for viscosity, r* for collisions,
+  r** for density, pressure and gradient).  Before each use the kernels check that no
+  awake particle has moved more than skin/2 since the list was built, and rebuild it at
+  the current positions when one has: every pair within re_lap is therefore always found.
+  Because each row is sorted by index, the sums run in the same order whenever the list
+  was built, so the results do not depend on the rebuild schedule;
+- the pressure system is solved by **conjugate gradients preconditioned by symmetric
+  Gauss-Seidel** with Eisenstat's trick (one forward and one backward triangular sweep per
+  iteration, about the cost of one matrix-vector product, roughly half the iterations of
+  Jacobi), warm-started from the previous pressure, stopping on the same criterion as the
+  reference (relative residual of the original system <= cg_tol);
+- every work array is allocated once per backend (grown when the neighbour count grows);
+  the kernels are plain serial loops (``cache=True``).  On this 2-core machine shared by
+  several processes threads did not pay for systems of a few thousand particles, and a
+  serial fixed-order loop is bitwise reproducible by construction.
 
-Compiled with ``cache=True`` so later processes skip the compile.  Loops over particles
-use ``prange`` (each iteration writes only its own row, so results do not depend on the
-number of threads); sums that cross rows (CG dot products) run serially in a fixed order,
-so a run is bitwise reproducible.
+Kernels: `_active` (idle walls, as `mps.step.active_mask`), `_candidates` (cell-list
+build of the Verlet list), `_moved`, `_visc_predict` (stages 1-2), `_collision` (3),
+`_filter` (neighbours within re_lap at r**), `_density_bc` (4-6), `_connect` (8),
+`_assemble` (7-8), `_pcg_sgs` (9), `_min_pressure`, `_correct` (9-10), `_outflow` (11).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .errors import PressureSolveError
 from .pressure import NO_EQUATION, SURFACE, INNER
@@ -32,55 +40,169 @@ from .operators import DIM
 
 
 @njit(cache=True)
-def _cells(pos, awake, cell_size):
-    """Counting-sort the awake particles into square cells of side ``cell_size``."""
+def _active(kind, pos, idle, R, out):
+    """`mps.step.active_mask` compiled: non-ghosts; with ``idle`` only the walls and
+    dummies in the 3x3 block of cells (side R) around a cell holding fluid."""
+    n = kind.shape[0]
+    nfluid = 0
+    for i in range(n):
+        out[i] = kind[i] != GHOST
+        if kind[i] == FLUID:
+            nfluid += 1
+    if not idle:
+        return
+    if nfluid == 0:
+        for i in range(n):
+            out[i] = False
+        return
+    ox = np.inf
+    oy = np.inf
+    for i in range(n):
+        if out[i]:
+            ox = min(ox, pos[i, 0])
+            oy = min(oy, pos[i, 1])
+    cx = np.zeros(n, np.int64)
+    cy = np.zeros(n, np.int64)
+    mx = 0
+    my = 0
+    for i in range(n):
+        if out[i]:
+            cx[i] = int(math.floor((pos[i, 0] - ox) / R)) + 1
+            cy[i] = int(math.floor((pos[i, 1] - oy) / R)) + 1
+            mx = max(mx, cx[i])
+            my = max(my, cy[i])
+    nx = mx + 2
+    ny = my + 2
+    wet = np.zeros((nx, ny), np.bool_)
+    for i in range(n):
+        if kind[i] == FLUID:
+            wet[cx[i], cy[i]] = True
+    for i in range(n):
+        if out[i] and kind[i] != FLUID:
+            near = False
+            for a in range(cx[i] - 1, cx[i] + 2):
+                for b in range(cy[i] - 1, cy[i] + 2):
+                    if wet[a, b]:
+                        near = True
+            out[i] = near
+
+
+@njit(cache=True)
+def _candidates(pos, kind, radius):
+    """Verlet candidate list: for every non-ghost i the non-ghost j != i closer than
+    ``radius``, rows sorted by j (CSR: ``cand[off[i]:off[i+1]]``)."""
     n = pos.shape[0]
     xmin = np.inf
     ymin = np.inf
     xmax = -np.inf
     ymax = -np.inf
     for i in range(n):
-        if awake[i]:
-            x = pos[i, 0]
-            y = pos[i, 1]
-            xmin = min(xmin, x)
-            xmax = max(xmax, x)
-            ymin = min(ymin, y)
-            ymax = max(ymax, y)
+        if kind[i] != GHOST:
+            xmin = min(xmin, pos[i, 0])
+            xmax = max(xmax, pos[i, 0])
+            ymin = min(ymin, pos[i, 1])
+            ymax = max(ymax, pos[i, 1])
     if xmax < xmin:
-        xmin = 0.0
-        xmax = 0.0
-        ymin = 0.0
-        ymax = 0.0
-    ncx = int((xmax - xmin) / cell_size) + 1
-    ncy = int((ymax - ymin) / cell_size) + 1
+        xmin = xmax = ymin = ymax = 0.0
+    ncx = int((xmax - xmin) / radius) + 1
+    ncy = int((ymax - ymin) / radius) + 1
     cell_of = np.full(n, -1, np.int64)
     start = np.zeros(ncx * ncy + 1, np.int64)
     for i in range(n):
-        if awake[i]:
-            c = int((pos[i, 0] - xmin) / cell_size) * ncy + int((pos[i, 1] - ymin) / cell_size)
+        if kind[i] != GHOST:
+            c = int((pos[i, 0] - xmin) / radius) * ncy + int((pos[i, 1] - ymin) / radius)
             cell_of[i] = c
             start[c + 1] += 1
     for c in range(ncx * ncy):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    items = np.empty(start[-1], np.int64)
+    m = start[-1]
+    items = np.empty(m, np.int64)
+    xs = np.empty(m)
+    ys = np.empty(m)
     for i in range(n):
         c = cell_of[i]
         if c >= 0:
-            items[fill[c]] = i
+            q = fill[c]
+            items[q] = i
+            xs[q] = pos[i, 0]
+            ys[q] = pos[i, 1]
             fill[c] += 1
-    return ncx, ncy, start, items, cell_of
+    r2 = radius * radius
+    off = np.zeros(n + 1, np.int64)
+    # pass 1: counts; the three cells of a column are contiguous in the sorted order
+    for i in range(n):
+        c = cell_of[i]
+        if c < 0:
+            continue
+        cx = c // ncy
+        cy = c % ncy
+        x = pos[i, 0]
+        y = pos[i, 1]
+        k = 0
+        for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
+            a = start[ox * ncy + max(cy - 1, 0)]
+            b = start[ox * ncy + min(cy + 1, ncy - 1) + 1]
+            for q in range(a, b):
+                dx = xs[q] - x
+                dy = ys[q] - y
+                if dx * dx + dy * dy < r2:
+                    k += 1
+        off[i + 1] = k - 1          # i itself is always found
+    for i in range(n):
+        off[i + 1] += off[i]
+    tmp = np.empty(off[n], np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        if c < 0:
+            continue
+        cx = c // ncy
+        cy = c % ncy
+        x = pos[i, 0]
+        y = pos[i, 1]
+        k = off[i]
+        for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
+            a = start[ox * ncy + max(cy - 1, 0)]
+            b = start[ox * ncy + min(cy + 1, ncy - 1) + 1]
+            for q in range(a, b):
+                j = items[q]
+                if j == i:
+                    continue
+                dx = xs[q] - x
+                dy = ys[q] - y
+                if dx * dx + dy * dy < r2:
+                    tmp[k] = j
+                    k += 1
+    # the relation is symmetric: writing the transpose row by row sorts every row by index
+    cand = np.empty(off[n], np.int64)
+    fill2 = off[:-1].copy()
+    for i in range(n):
+        for q in range(off[i], off[i + 1]):
+            j = tmp[q]
+            cand[fill2[j]] = i
+            fill2[j] += 1
+    return off, cand
 
 
-@njit(cache=True, parallel=True)
-def _visc_predict(pos, vel, kind, awake, re, coef, gx, gy, dt, pos_out, vel_out):
+@njit(cache=True)
+def _moved(pos, ref, awake, lim2):
+    """True if an awake particle has moved at least sqrt(lim2) from ``ref``."""
+    for i in range(pos.shape[0]):
+        if awake[i]:
+            dx = pos[i, 0] - ref[i, 0]
+            dy = pos[i, 1] - ref[i, 1]
+            if dx * dx + dy * dy >= lim2:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out, vel_out):
     """Stages 1-2: a = nu <lap u> + g (6) over every awake neighbour; u* = u + dt a;
     r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap)."""
-    ncx, ncy, start, items, cell_of = _cells(pos, awake, re)
     n = pos.shape[0]
     re2 = re * re
-    for i in prange(n):
+    for i in range(n):
         if kind[i] != FLUID:
             pos_out[i, 0] = pos[i, 0]
             pos_out[i, 1] = pos[i, 1]
@@ -89,23 +211,19 @@ def _visc_predict(pos, vel, kind, awake, re, coef, gx, gy, dt, pos_out, vel_out)
             continue
         ax = 0.0
         ay = 0.0
-        c = cell_of[i]
-        cx = c // ncy
-        cy = c % ncy
-        for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-            for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                cc = ox * ncy + oy
-                for q in range(start[cc], start[cc + 1]):
-                    j = items[q]
-                    if j == i:
-                        continue
-                    dx = pos[j, 0] - pos[i, 0]
-                    dy = pos[j, 1] - pos[i, 1]
-                    d2 = dx * dx + dy * dy
-                    if d2 < re2:
-                        w = re / np.sqrt(d2) - 1.0
-                        ax += (vel[j, 0] - vel[i, 0]) * w
-                        ay += (vel[j, 1] - vel[i, 1]) * w
+        x = pos[i, 0]
+        y = pos[i, 1]
+        for q in range(coff[i], coff[i + 1]):
+            j = cand[q]
+            if not awake[j]:
+                continue
+            dx = pos[j, 0] - x
+            dy = pos[j, 1] - y
+            d2 = dx * dx + dy * dy
+            if d2 < re2:
+                w = re / np.sqrt(d2) - 1.0
+                ax += (vel[j, 0] - vel[i, 0]) * w
+                ay += (vel[j, 1] - vel[i, 1]) * w
         ux = vel[i, 0] + dt * (coef * ax + gx)
         uy = vel[i, 1] + dt * (coef * ay + gy)
         vel_out[i, 0] = ux
@@ -114,128 +232,103 @@ def _visc_predict(pos, vel, kind, awake, re, coef, gx, gy, dt, pos_out, vel_out)
         pos_out[i, 1] = pos[i, 1] + dt * uy
 
 
-@njit(cache=True, parallel=True)
-def _collision(pos, vel, kind, awake, cell_size, dcol, e, dt, pos_out, vel_out):
+@njit(cache=True)
+def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out):
     """Stage 3: remove the approaching normal velocity of pairs closer than ``dcol``.
 
-    As in the textbook (and `mps.step.collision`): i's neighbours in index order, u_i
-    updated as it goes, u_j read from before the stage."""
-    ncx, ncy, start, items, cell_of = _cells(pos, awake, cell_size)
+    As in the textbook (and `mps.step.collision`): i's neighbours in index order (the
+    candidate rows are sorted), u_i updated as it goes, u_j read from before the stage."""
     n = pos.shape[0]
     d2col = dcol * dcol
-    for i in prange(n):
+    for i in range(n):
         vx = vel[i, 0]
         vy = vel[i, 1]
         if kind[i] == FLUID:
-            cand = np.empty(64, np.int64)
-            nc = 0
-            c = cell_of[i]
-            cx = c // ncy
-            cy = c % ncy
-            for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                    cc = ox * ncy + oy
-                    for q in range(start[cc], start[cc + 1]):
-                        j = items[q]
-                        if j == i:
-                            continue
-                        dx = pos[j, 0] - pos[i, 0]
-                        dy = pos[j, 1] - pos[i, 1]
-                        if dx * dx + dy * dy < d2col and nc < 64:
-                            # insertion keeps the candidates in index order
-                            k = nc
-                            while k > 0 and cand[k - 1] > j:
-                                cand[k] = cand[k - 1]
-                                k -= 1
-                            cand[k] = j
-                            nc += 1
-            for k in range(nc):
-                j = cand[k]
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                r = np.sqrt(dx * dx + dy * dy)
-                nx = dx / r
-                ny = dy / r
-                vn = (vx - vel[j, 0]) * nx + (vy - vel[j, 1]) * ny
-                if vn > 0.0:
-                    f = 0.5 * (1.0 + e) * vn
-                    vx -= f * nx
-                    vy -= f * ny
+            x = pos[i, 0]
+            y = pos[i, 1]
+            for q in range(coff[i], coff[i + 1]):
+                j = cand[q]
+                if not awake[j]:
+                    continue
+                dx = pos[j, 0] - x
+                dy = pos[j, 1] - y
+                d2 = dx * dx + dy * dy
+                if d2 < d2col:
+                    r = np.sqrt(d2)
+                    nx = dx / r
+                    ny = dy / r
+                    vn = (vx - vel[j, 0]) * nx + (vy - vel[j, 1]) * ny
+                    if vn > 0.0:
+                        f = 0.5 * (1.0 + e) * vn
+                        vx -= f * nx
+                        vy -= f * ny
         vel_out[i, 0] = vx
         vel_out[i, 1] = vy
         pos_out[i, 0] = pos[i, 0] + (vx - vel[i, 0]) * dt
         pos_out[i, 1] = pos[i, 1] + (vy - vel[i, 1]) * dt
 
 
-@njit(cache=True, parallel=True)
-def _neighbor_csr(pos, awake, radius):
-    """Neighbour list in CSR form: for row i, ``nbr[off[i]:off[i+1]]`` are the awake j != i
-    with |r_j - r_i| < radius and ``dist`` their distances."""
-    ncx, ncy, start, items, cell_of = _cells(pos, awake, radius)
+@njit(cache=True)
+def _filter(pos, awake, coff, cand, radius, re_n, off, offn, nbr, dist, tmpj, tmpd):
+    """Neighbours within ``radius`` at ``pos`` among awake particles (CSR).  Row i holds
+    first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the others up to
+    ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Branch-free inner loop
+    (the distance tests are unpredictable; a mispredicted branch costs more than a sqrt)."""
     n = pos.shape[0]
     r2 = radius * radius
-    cnt = np.zeros(n + 1, np.int64)
-    for i in prange(n):
-        c = cell_of[i]
-        if c < 0:
-            continue
-        cx = c // ncy
-        cy = c % ncy
-        k = 0
-        for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-            for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                cc = ox * ncy + oy
-                for q in range(start[cc], start[cc + 1]):
-                    j = items[q]
-                    if j != i:
-                        dx = pos[j, 0] - pos[i, 0]
-                        dy = pos[j, 1] - pos[i, 1]
-                        if dx * dx + dy * dy < r2:
-                            k += 1
-        cnt[i + 1] = k
+    kn = 0
+    off[0] = 0
     for i in range(n):
-        cnt[i + 1] += cnt[i]
-    nbr = np.empty(cnt[n], np.int64)
-    dist = np.empty(cnt[n])
-    for i in prange(n):
-        c = cell_of[i]
-        if c < 0:
-            continue
-        cx = c // ncy
-        cy = c % ncy
-        k = cnt[i]
-        for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-            for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                cc = ox * ncy + oy
-                for q in range(start[cc], start[cc + 1]):
-                    j = items[q]
-                    if j != i:
-                        dx = pos[j, 0] - pos[i, 0]
-                        dy = pos[j, 1] - pos[i, 1]
-                        d2 = dx * dx + dy * dy
-                        if d2 < r2:
-                            nbr[k] = j
-                            dist[k] = np.sqrt(d2)
-                            k += 1
-    return cnt, nbr, dist
+        if awake[i]:
+            x = pos[i, 0]
+            y = pos[i, 1]
+            kf = 0
+            for q in range(coff[i], coff[i + 1]):
+                j = cand[q]
+                dx = pos[j, 0] - x
+                dy = pos[j, 1] - y
+                d2 = dx * dx + dy * dy
+                r = np.sqrt(d2)
+                inside = awake[j] & (d2 < r2)
+                near = inside & (r < re_n)
+                nbr[kn] = j
+                dist[kn] = r
+                kn += near
+                tmpj[kf] = j
+                tmpd[kf] = r
+                kf += inside & (~near)
+            offn[i] = kn
+            for q in range(kf):
+                nbr[kn] = tmpj[q]
+                dist[kn] = tmpd[q]
+                kn += 1
+        else:
+            offn[i] = kn
+        off[i + 1] = kn
 
 
-@njit(cache=True, parallel=True)
-def _density(pos, vel, kind, awake, off, nbr, dist, re_n, n0, want_div, n_out, div_out):
-    """Stage 4: n*_i = sum w(r_ij) within re_n over awake j (dummies included); with
-    ``want_div`` also div u* (3)'s companion over non-dummy j, fluid velocities only."""
+@njit(cache=True)
+def _density_bc(pos, vel, kind, awake, off, offn, nbr, dist, re_n, n0, beta, mixed, gamma, mw,
+                dt, n_out, bc, b_all):
+    """Stages 4-6: n*_i = sum w(r_ij) within re_n over awake j (dummies included); the
+    boundary class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga
+    mix with div u* over non-dummy j, fluid velocities only).
+    Returns (n_surface, n_inner, n_fluid_inner)."""
     n = pos.shape[0]
-    for i in prange(n):
+    ns = 0
+    ni = 0
+    nfi = 0
+    for i in range(n):
         s = 0.0
         dv = 0.0
         if awake[i]:
-            for q in range(off[i], off[i + 1]):
+            for q in range(off[i], offn[i]):
                 r = dist[q]
-                if r < re_n:
-                    w = re_n / r - 1.0
-                    s += w
+                w = re_n / r - 1.0
+                s += w
+                if mixed:
                     j = nbr[q]
-                    if want_div and kind[j] != DUMMY and kind[i] != DUMMY:
+                    if kind[j] != DUMMY and kind[i] != DUMMY:
                         uix = vel[i, 0] if kind[i] == FLUID else 0.0
                         uiy = vel[i, 1] if kind[i] == FLUID else 0.0
                         ujx = vel[j, 0] if kind[j] == FLUID else 0.0
@@ -244,20 +337,34 @@ def _density(pos, vel, kind, awake, off, nbr, dist, re_n, n0, want_div, n_out, d
                         dy = pos[j, 1] - pos[i, 1]
                         dv += ((ujx - uix) * dx + (ujy - uiy) * dy) / (r * r) * w
         n_out[i] = s
-        div_out[i] = DIM / n0 * dv
+        if awake[i] and (kind[i] == FLUID or kind[i] == WALL):
+            if s < beta * n0:
+                bc[i] = SURFACE
+                ns += 1
+            else:
+                bc[i] = INNER
+                ni += 1
+                if kind[i] == FLUID:
+                    nfi += 1
+        else:
+            bc[i] = NO_EQUATION
+        if mixed:
+            div = DIM / n0 * dv
+            b_all[i] = -(1.0 - mw) * div / dt + mw * (s - n0) / (n0 * dt * dt)
+        else:
+            b_all[i] = gamma / (dt * dt) * (s - n0) / n0
+    return ns, ni, nfi
 
 
 @njit(cache=True)
-def _connect(bc, kind, off, nbr):
+def _connect(bc, off, nbr, conn, queue):
     """Stage 8: mark inner particles reachable from a free-surface particle."""
     n = bc.shape[0]
-    conn = np.zeros(n, np.bool_)
-    queue = np.empty(n, np.int64)
     head = 0
     tail = 0
     for i in range(n):
-        if bc[i] == SURFACE:
-            conn[i] = True
+        conn[i] = bc[i] == SURFACE
+        if conn[i]:
             queue[tail] = i
             tail += 1
     while head < tail:
@@ -269,164 +376,234 @@ def _connect(bc, kind, off, nbr):
                 conn[j] = True
                 queue[tail] = j
                 tail += 1
-    return conn
 
 
-@njit(cache=True, parallel=True)
-def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add):
-    """Stages 7-8: CSR rows of Eq. (8) for inner particles (local numbering).
+@njit(cache=True)
+def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add, b_all, p_prev,
+              local, rows, ptr, mid, col, vs, sq, dh, b, x):
+    """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
+    symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
+    first in each row, then the upper ones; ``mid[k]`` splits them.
 
-    Off-diagonal -c_ij = -a w(r_ij) to inner neighbours; diagonal sum c_ij over every
-    non-dummy neighbour + diag_add (compressibility/dt^2), doubled if not connected."""
+    Unscaled: off-diagonal -c_ij = -a w(r_ij) to inner neighbours; diagonal d_i = sum c_ij
+    over every non-dummy neighbour + diag_add (compressibility/dt^2), doubled if not
+    connected.  Stored: ``vs`` = c_ij / sqrt(d_i d_j), ``sq`` = sqrt(d_i).
+    Also gathers ``b`` and the warm start ``x`` = P_prev.  Returns (m, n_unconnected)."""
     n = bc.shape[0]
-    local = np.full(n, -1, np.int64)
     m = 0
     for i in range(n):
         if bc[i] == INNER:
             local[i] = m
+            rows[m] = i
             m += 1
-    rows = np.empty(m, np.int64)
-    for i in range(n):
-        if local[i] >= 0:
-            rows[local[i]] = i
-    cnt = np.zeros(m + 1, np.int64)
-    for k in prange(m):
-        i = rows[k]
-        c = 0
-        for q in range(off[i], off[i + 1]):
-            if bc[nbr[q]] == INNER:
-                c += 1
-        cnt[k + 1] = c
-    for k in range(m):
-        cnt[k + 1] += cnt[k]
-    col = np.empty(cnt[m], np.int64)
-    val = np.empty(cnt[m])
-    diag = np.empty(m)
+        else:
+            local[i] = -1
     n_unconn = 0
-    for k in prange(m):
+    p = 0
+    ptr[0] = 0
+    for k in range(m):
         i = rows[k]
         d = 0.0
-        p = cnt[k]
+        mid[k] = -1
         for q in range(off[i], off[i + 1]):
             j = nbr[q]
             if kind[j] == DUMMY:
                 continue
             c = a_coef * (re_lap / dist[q] - 1.0)
             d += c
-            if bc[j] == INNER:
+            if bc[j] == INNER and j < i:
                 col[p] = local[j]
-                val[p] = c
+                vs[p] = c
+                p += 1
+        mid[k] = p
+        for q in range(off[i], off[i + 1]):
+            j = nbr[q]
+            if bc[j] == INNER and j > i:
+                col[p] = local[j]
+                vs[p] = a_coef * (re_lap / dist[q] - 1.0)
                 p += 1
         d += diag_add
         if not conn[i]:
             d *= 2.0
-        diag[k] = d
-    for k in range(m):
-        if not conn[rows[k]]:
             n_unconn += 1
-    return rows, cnt, col, val, diag, n_unconn
-
-
-@njit(cache=True)
-def _matvec(ptr, col, val, diag, x, out):
-    m = diag.shape[0]
+        dh[k] = d
+        ptr[k + 1] = p
+        b[k] = b_all[i]
+        x[k] = p_prev[i]
+    # symmetric Gauss-Seidel: the preconditioner's diagonal is A's own (dh = 1 after
+    # scaling).  DIC (incomplete-Cholesky diagonal) was measured: 3% fewer iterations for
+    # one extra half sweep, no net gain.
     for k in range(m):
-        s = diag[k] * x[k]
+        sq[k] = np.sqrt(dh[k])
+        dh[k] = 1.0
+    for k in range(m):
         for q in range(ptr[k], ptr[k + 1]):
-            s -= val[q] * x[col[q]]
-        out[k] = s
+            vs[q] = vs[q] * (1.0 / (sq[k] * sq[col[q]]))
+    return m, n_unconn
 
 
 @njit(cache=True)
-def _pcg(ptr, col, val, diag, b, x, tol, maxiter):
-    """Stage 9: Jacobi-preconditioned CG from the warm start ``x`` (updated in place).
+def _lower_solve(m, ptr, mid, col, vs, y, s):
+    """(I - V_lower) s = y, forward."""
+    for k in range(m):
+        acc = y[k]
+        for q in range(ptr[k], mid[k]):
+            acc += vs[q] * s[col[q]]
+        s[k] = acc
 
-    Returns (iterations, relative residual, converged)."""
-    m = b.shape[0]
+
+@njit(cache=True)
+def _upper_solve(m, ptr, mid, col, vs, w, t):
+    """(I - V_upper) t = w, backward."""
+    for k in range(m - 1, -1, -1):
+        acc = w[k]
+        for q in range(mid[k], ptr[k + 1]):
+            acc += vs[q] * t[col[q]]
+        t[k] = acc
+
+
+@njit(cache=True)
+def _true_norm(m, ptr, mid, col, vs, sq, rh):
+    """|D^(1/2) K rh| with K = I - V_lower: the original-system residual norm."""
+    s = 0.0
+    for k in range(m):
+        acc = rh[k]
+        for q in range(ptr[k], mid[k]):
+            acc -= vs[q] * rh[col[q]]
+        v = sq[k] * acc
+        s += v * v
+    return np.sqrt(s)
+
+
+@njit(cache=True)
+def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s):
+    """Stage 9: A x = b by CG preconditioned with symmetric Gauss-Seidel, split form with
+    Eisenstat's trick, warm-started from ``x`` (overwritten with the solution).
+
+    With the unit-diagonal scaling A~ = D^-1/2 A D^-1/2 = I - V and K = I - V_lower,
+    CG runs on K^-1 A~ K^-T (applied as t = K^-T w; t + K^-1 (w - t)), whose residual
+    maps back to the original one by r = D^1/2 K r^.  It stops when |r| <= tol |b|, the
+    criterion of the reference solver.  Returns (iterations, relative residual, ok)."""
+    if m == 0:
+        return 0, 0.0, True
     bnorm = 0.0
     for k in range(m):
         bnorm += b[k] * b[k]
     bnorm = np.sqrt(bnorm)
-    if m == 0:
-        return 0, 0.0, True
     if bnorm == 0.0:
-        x[:] = 0.0
+        for k in range(m):
+            x[k] = 0.0
         return 0, 0.0, True
-    r = np.empty(m)
-    z = np.empty(m)
-    p = np.empty(m)
-    ap = np.empty(m)
-    _matvec(ptr, col, val, diag, x, ap)
-    rz = 0.0
+    # x~ = D^1/2 x;  r~ = D^-1/2 b - A~ x~  (in u);  r^ = K^-1 r~;  y^ = K^T x~ (in t)
+    for k in range(m):
+        t[k] = sq[k] * x[k]
+    for k in range(m):
+        acc = b[k] / sq[k] - dh[k] * t[k]
+        for qq in range(ptr[k], ptr[k + 1]):
+            acc += vs[qq] * t[col[qq]]
+        u[k] = acc
+    _lower_solve(m, ptr, mid, col, vs, u, rh)
+    for k in range(m):
+        acc = t[k]
+        for qq in range(mid[k], ptr[k + 1]):
+            acc -= vs[qq] * t[col[qq]]
+        x[k] = acc                       # x now holds y^
     rr = 0.0
     for k in range(m):
-        r[k] = b[k] - ap[k]
-        z[k] = r[k] / diag[k]
-        p[k] = z[k]
-        rz += r[k] * z[k]
-        rr += r[k] * r[k]
+        p[k] = rh[k]
+        rr += rh[k] * rh[k]
+    true = _true_norm(m, ptr, mid, col, vs, sq, rh)
+    ratio = true / np.sqrt(rr) if rr > 0.0 else 1.0
+    goal = tol * bnorm
+    res = true / bnorm
     it = 0
-    while True:
-        res = np.sqrt(rr) / bnorm
-        if res <= tol:
-            return it, res, True
-        if it == maxiter:
-            return it, res, False
-        _matvec(ptr, col, val, diag, p, ap)
-        pap = 0.0
+    ok = true <= goal
+    while not ok and it < maxiter:
+        # q = A^ p
+        _upper_solve(m, ptr, mid, col, vs, p, t)
         for k in range(m):
-            pap += p[k] * ap[k]
-        alpha = rz / pap
-        rz_new = 0.0
-        rr = 0.0
+            u[k] = p[k] + (dh[k] - 2.0) * t[k]
+        _lower_solve(m, ptr, mid, col, vs, u, s)
+        pq = 0.0
+        for k in range(m):
+            q[k] = t[k] + s[k]
+            pq += p[k] * q[k]
+        alpha = rr / pq
+        rr_new = 0.0
         for k in range(m):
             x[k] += alpha * p[k]
-            r[k] -= alpha * ap[k]
-            z[k] = r[k] / diag[k]
-            rz_new += r[k] * z[k]
-            rr += r[k] * r[k]
-        beta = rz_new / rz
-        rz = rz_new
-        for k in range(m):
-            p[k] = z[k] + beta * p[k]
+            rh[k] -= alpha * q[k]
+            rr_new += rh[k] * rh[k]
         it += 1
+        est = ratio * np.sqrt(rr_new)
+        if est <= 2.0 * goal or it == maxiter:
+            true = _true_norm(m, ptr, mid, col, vs, sq, rh)
+            ratio = true / np.sqrt(rr_new) if rr_new > 0.0 else 1.0
+            res = true / bnorm
+            ok = true <= goal
+        if ok:
+            break
+        beta = rr_new / rr
+        rr = rr_new
+        for k in range(m):
+            p[k] = rh[k] + beta * p[k]
+    # x = D^-1/2 K^-T y^
+    _upper_solve(m, ptr, mid, col, vs, x, t)
+    for k in range(m):
+        x[k] = t[k] / sq[k]
+    return it, res, ok
 
 
-@njit(cache=True, parallel=True)
-def _min_pressure(p, kind, awake, off, nbr, dist, re_n, phat):
-    """Stage 9b: P-hat_i = min(P_i, P_j) over non-dummy awake j within re_n."""
+@njit(cache=True)
+def _pressure_out(m, rows, x, n, p):
+    for i in range(n):
+        p[i] = 0.0
+    for k in range(m):
+        v = x[k]
+        p[rows[k]] = v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _min_pressure(p, kind, awake, off, offn, nbr, pm, phat):
+    """Stage 9b: P-hat_i = min(P_i, P_j) over non-dummy awake j within re_n (the first
+    group of each row; ``pm`` is P with +inf for dummies, so the loop has no branch)."""
     n = p.shape[0]
-    for i in prange(n):
+    for i in range(n):
+        pm[i] = np.inf if kind[i] == DUMMY else p[i]
+    for i in range(n):
         if not awake[i] or kind[i] == DUMMY:
             phat[i] = 0.0
             continue
-        m = p[i]
-        for q in range(off[i], off[i + 1]):
-            j = nbr[q]
-            if dist[q] < re_n and kind[j] != DUMMY and p[j] < m:
-                m = p[j]
-        phat[i] = m
+        mn = p[i]
+        for q in range(off[i], offn[i]):
+            mn = min(mn, pm[nbr[q]])
+        phat[i] = mn
 
 
-@njit(cache=True, parallel=True)
-def _correct(pos, vel, p, phat, kind, off, nbr, dist, re_n, coef, dt, pos_out, vel_out):
+@njit(cache=True)
+def _correct(pos, vel, p, phat, kind, off, offn, nbr, dist, re_n, coef, dt, nd, pos_out,
+             vel_out):
     """Stage 10: grad P by (3) with (P_j - P-hat_i) over non-dummy j within re_n;
     u = u* - dt/rho grad P, r = r* - dt^2/rho grad P (fluid).  ``coef`` = d/(n0 rho).
-    Reads r*, u* and writes the new values to separate arrays (no row sees another
-    row's update)."""
+    Reads r*, u* and writes the new values to separate arrays.  ``nd`` is 1 for
+    non-dummy particles and 0 for dummies (a multiplied mask instead of a branch)."""
     n = p.shape[0]
-    for i in prange(n):
+    for i in range(n):
+        nd[i] = 0.0 if kind[i] == DUMMY else 1.0
+    for i in range(n):
         gx = 0.0
         gy = 0.0
         if kind[i] == FLUID:
-            for q in range(off[i], off[i + 1]):
+            x = pos[i, 0]
+            y = pos[i, 1]
+            ph = phat[i]
+            for q in range(off[i], offn[i]):
                 r = dist[q]
                 j = nbr[q]
-                if r < re_n and kind[j] != DUMMY:
-                    w = re_n / r - 1.0
-                    f = (p[j] - phat[i]) / (r * r) * w
-                    gx += f * (pos[j, 0] - pos[i, 0])
-                    gy += f * (pos[j, 1] - pos[i, 1])
+                w = re_n / r - 1.0
+                f = nd[j] * ((p[j] - ph) / (r * r) * w)
+                gx += f * (pos[j, 0] - x)
+                gy += f * (pos[j, 1] - y)
         vel_out[i, 0] = vel[i, 0] - dt * coef * gx
         vel_out[i, 1] = vel[i, 1] - dt * coef * gy
         pos_out[i, 0] = pos[i, 0] - dt * dt * coef * gx
@@ -455,64 +632,140 @@ def _outflow(pos, vel, p, kind, xmin, xmax, ymin, ymax):
 
 
 class NumbaBackend:
-    """The fast path; same interface and meaning as `mps.step.NumpyBackend`."""
+    """The fast path; same interface and meaning as `mps.step.NumpyBackend`.
+
+    ``skin`` (in l0) is the Verlet skin of the candidate list; ``rebuilds`` counts the
+    list builds (diagnostics)."""
     name = "numba"
 
-    def __init__(self, scene, params, consts):
+    def __init__(self, scene, params, consts, skin=0.6):
         self.params, self.c = params, consts
         g = np.asarray(scene.gravity_dir, dtype=float) * params.g
         self.gx, self.gy = float(g[0]), float(g[1])
         self.domain = tuple(float(v) for v in scene.domain)
+        self.skin = float(skin) * params.l0
+        self.rebuilds = 0
+        n = scene.n
+        self._n = n
+        f = lambda: np.empty(n)
+        self.awake = np.empty(n, np.bool_)
+        self.pos1, self.vel1 = np.empty((n, 2)), np.empty((n, 2))
+        self.pos2, self.vel2 = np.empty((n, 2)), np.empty((n, 2))
+        self.n_star, self.b_all, self.phat = f(), f(), f()
+        self.bc = np.empty(n, np.int8)
+        self.conn = np.empty(n, np.bool_)
+        self.queue = np.empty(n, np.int64)
+        self.local = np.empty(n, np.int64)
+        self.rows = np.empty(n, np.int64)
+        self.ptr = np.empty(n + 1, np.int64)
+        self.mid = np.empty(n, np.int64)
+        self.sq, self.dh, self.b, self.x = f(), f(), f(), f()
+        self.work = [f() for _ in range(6)]
+        self.off = np.empty(n + 1, np.int64)
+        self.offn = np.empty(n, np.int64)
+        self.pm, self.nd = f(), f()
+        self.tmpj = np.empty(4096, np.int64)
+        self.tmpd = np.empty(4096)
+        self._cap = -1
+        self._coff = None
+        self._ref = np.empty((n, 2))
+        # warm-start history: unclipped solutions of the last two steps of this backend's
+        # own run (used only when the incoming state is the one this backend returned)
+        self._x1, self._x2 = np.zeros(n), np.zeros(n)
+        self._hist = 0
+        self._last_p = None
+        self.warm = 2   # 2: extrapolate 2 x^k - x^(k-1); 1: x^k; 0: the state's (clipped) P
+
+    def _list_for(self, pos, kind, awake):
+        """The candidate list, rebuilt at ``pos`` if it is missing or stale."""
+        lim = 0.5 * self.skin
+        if self._coff is None or _moved(pos, self._ref, awake, lim * lim * (1 - 1e-9)):
+            self._coff, self._cand = _candidates(pos, kind, self.params.re_lap + self.skin)
+            self._ref[:] = pos
+            self.rebuilds += 1
+            cap = len(self._cand)
+            width = int(np.max(np.diff(self._coff))) if len(self._coff) > 1 else 0
+            if width > len(self.tmpj):
+                self.tmpj = np.empty(2 * width, np.int64)
+                self.tmpd = np.empty(2 * width)
+            if cap > self._cap:
+                self._cap = int(cap * 1.25) + 16
+                self.nbr = np.empty(self._cap, np.int64)
+                self.dist = np.empty(self._cap)
+                self.col = np.empty(self._cap, np.int64)
+                self.vs = np.empty(self._cap)
+        return self._coff, self._cand
 
     def step(self, state, dt):
-        from .step import State, active_mask
+        from .step import State
         P, C = self.params, self.c
         pos, vel = state.pos, state.vel
+        if pos.shape[0] != self._n:
+            raise ValueError(f"state has {pos.shape[0]} particles, the backend was built for "
+                             f"{self._n}")
         kind = state.kind.astype(np.int8)
         n = len(kind)
-        awake = active_mask(kind, pos, P) if P.idle_walls else (kind != GHOST)
-        pos1, vel1 = np.empty_like(pos), np.empty_like(vel)
+        awake = self.awake
+        _active(kind, pos, P.idle_walls, 2 * P.re_lap + P.l0, awake)
+        # 1-2 at r^k
+        coff, cand = self._list_for(pos, kind, awake)
         coef_visc = P.nu * 2 * DIM / (C.lambda0 * C.n0_lap)
-        _visc_predict(pos, vel, kind, awake, P.re_lap, coef_visc, self.gx, self.gy, dt,
-                      pos1, vel1)
-        pos2, vel2 = np.empty_like(pos), np.empty_like(vel)
-        _collision(pos1, vel1, kind, awake, P.re_lap, P.collision_distance, P.restitution,
+        pos1, vel1 = self.pos1, self.vel1
+        _visc_predict(pos, vel, kind, awake, coff, cand, P.re_lap, coef_visc, self.gx,
+                      self.gy, dt, pos1, vel1)
+        # 3 at r*
+        coff, cand = self._list_for(pos1, kind, awake)
+        pos2, vel2 = self.pos2, self.vel2
+        _collision(pos1, vel1, kind, awake, coff, cand, P.collision_distance, P.restitution,
                    dt, pos2, vel2)
-        off, nbr, dist = _neighbor_csr(pos2, awake, P.re_lap)
-        n_star = np.empty(n)
-        div = np.empty(n)
+        # 4-10 at r**
+        coff, cand = self._list_for(pos2, kind, awake)
+        off, offn, nbr, dist = self.off, self.offn, self.nbr, self.dist
+        _filter(pos2, awake, coff, cand, P.re_lap, P.re_n, off, offn, nbr, dist, self.tmpj,
+                self.tmpd)
         mixed = P.source == "mixed"
-        _density(pos2, vel2, kind, awake, off, nbr, dist, P.re_n, C.n0_n, mixed, n_star, div)
-        takes = awake & ((kind == FLUID) | (kind == WALL))
-        surface = n_star < P.beta * C.n0_n
-        bc = np.where(takes, np.where(surface, SURFACE, INNER), NO_EQUATION).astype(np.int8)
-        if mixed:
-            b_all = -(1.0 - P.mixed_weight) * div / dt + \
-                P.mixed_weight * (n_star - C.n0_n) / (C.n0_n * dt * dt)
-        else:
-            b_all = P.gamma / (dt * dt) * (n_star - C.n0_n) / C.n0_n
-        conn = _connect(bc, kind, off, nbr)
+        n_surface, n_inner, n_fluid_inner = _density_bc(
+            pos2, vel2, kind, awake, off, offn, nbr, dist, P.re_n, C.n0_n, P.beta, mixed, P.gamma,
+            P.mixed_weight, dt, self.n_star, self.bc, self.b_all)
+        _connect(self.bc, off, nbr, self.conn, self.queue)
         a_coef = 2 * DIM / (C.n0_lap * C.lambda0) / P.rho
-        rows, ptr, col, val, diag, n_unconn = _assemble(
-            bc, kind, off, nbr, dist, conn, P.re_lap, a_coef, P.compressibility / (dt * dt))
-        b = b_all[rows]
-        x = state.p[rows].astype(float)
-        iters, res, ok = _pcg(ptr, col, val, diag, b, x, P.cg_tol, P.cg_maxiter)
+        own = self._last_p is not None and state.p is self._last_p
+        if not own:
+            self._hist = 0
+        if self.warm == 2 and self._hist >= 2:
+            p_prev = 2.0 * self._x1 - self._x2
+        elif self.warm >= 1 and self._hist >= 1:
+            p_prev = self._x1.copy()
+        else:
+            p_prev = np.ascontiguousarray(state.p, dtype=float)
+        m, n_unconn = _assemble(self.bc, kind, off, nbr, dist, self.conn, P.re_lap, a_coef,
+                                P.compressibility / (dt * dt), self.b_all, p_prev,
+                                self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
+                                self.sq, self.dh, self.b, self.x)
+        w = self.work
+        iters, res, ok = _pcg_sgs(m, self.ptr, self.mid, self.col, self.vs, self.sq, self.dh,
+                                  self.b,
+                                  self.x, P.cg_tol, P.cg_maxiter, w[0], w[1], w[2], w[3], w[4],
+                                  w[5])
         if not ok:
             raise PressureSolveError(
                 f"pressure solve did not converge: relative residual {res:.3e} after "
                 f"{iters} iterations (cg_tol={P.cg_tol:g}, cg_maxiter={P.cg_maxiter}); "
                 f"raise cg_maxiter or check the scene", iterations=iters, residual=res)
-        p = np.zeros(n)
-        p[rows] = np.maximum(x, 0.0)
-        phat = np.empty(n)
-        _min_pressure(p, kind, awake, off, nbr, dist, P.re_n, phat)
-        pos3, vel3 = np.empty_like(pos), np.empty_like(vel)
-        _correct(pos2, vel2, p, phat, kind, off, nbr, dist, P.re_n, DIM / (C.n0_n * P.rho), dt,
-                 pos3, vel3)
+        p = np.empty(n)
+        _pressure_out(m, self.rows, self.x, n, p)
+        self._x1, self._x2 = self._x2, self._x1
+        self._x1[:] = 0.0
+        self._x1[self.rows[:m]] = self.x[:m]
+        self._hist += 1
+        phat = self.phat
+        _min_pressure(p, kind, awake, off, offn, nbr, self.pm, phat)
+        pos3, vel3 = np.empty((n, 2)), np.empty((n, 2))
+        _correct(pos2, vel2, p, phat, kind, off, offn, nbr, dist, P.re_n, DIM / (C.n0_n * P.rho),
+                 dt, self.nd, pos3, vel3)
         xmin, xmax, ymin, ymax = self.domain
         n_out, umax = _outflow(pos3, vel3, p, kind, xmin, xmax, ymin, ymax)
-        n_fluid_inner = int(np.sum((bc == INNER) & (state.kind == FLUID)))
+        self._last_p = p
         return State(pos3, vel3, p, kind), StepInfo(
-            int(iters), float(res), umax * dt / P.l0, int(np.sum(bc == SURFACE)), len(rows),
-            int(n_unconn), int(n_out), n_fluid_inner)
+            int(iters), float(res), umax * dt / P.l0, int(n_surface), int(m),
+            int(n_unconn), int(n_out), int(n_fluid_inner))
