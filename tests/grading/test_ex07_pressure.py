@@ -38,7 +38,13 @@ WORDS = (f"dt = {DT} s, rho = {RHO:g} kg/m^3, beta = {BETA}, re_n = 2.1 l0, re_l
 
 
 def block(seed):
-    return gs.jittered(8, 8, L0, seed, amp=0.1)
+    c = gs.jittered(8, 8, L0, seed, amp=0.1)
+    # a guard on the test input, not on the student: no particle may sit so close to the
+    # surface threshold that rounding (1e-15) could decide on which side it falls
+    n = gs.reference().number_density(c.pos, RE_N)
+    margin = np.min(np.abs(n / (BETA * consts()[0]) - 1.0))
+    assert margin > 1e-6, f"test input {c.label} has n within {margin:.1e} of beta n0"
+    return c
 
 
 def squeezed():
