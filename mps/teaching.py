@@ -118,6 +118,42 @@ def student_functions(folder, use=("predict", "pressure", "correct")) -> Functio
     return functions(**chosen)
 
 
+def _probe_args(name):
+    """Arguments for one quick call of exercise function ``name`` on a small water patch."""
+    params = Params()
+    c = Constants.of(params)
+    gx, gy = np.meshgrid(np.arange(6) * params.l0, np.arange(5) * params.l0, indexing="ij")
+    pos = np.column_stack([gx.ravel(), gy.ravel()])
+    vel = np.zeros_like(pos)
+    if name == "predict":
+        return (pos, vel, params.dt, params.nu, np.array([0.0, -params.g]), params.re_lap,
+                c.n0_lap, c.lambda0)
+    if name == "pressure":
+        return (pos, params.dt, params.rho, params.beta, params.re_n, c.n0_n, params.re_lap,
+                c.n0_lap, c.lambda0, params.gamma)
+    return (pos, vel, np.zeros(len(pos)), params.dt, params.rho, params.re_n, c.n0_n)
+
+
+def written_functions(folder):
+    """The student's functions from ``folder`` where they are written, the reference's where
+    not; returns (Functions, {stage: "yours" | "reference (not written yet)"}).
+
+    "Written" means: one call on a small water patch does not raise NotImplementedError
+    (the shipped stubs raise it).  Any other error is the student's to see, so it is raised.
+    """
+    chosen, report = {}, {}
+    for name, module in EXERCISES.items():
+        f = getattr(load_module(folder, module), name)
+        try:
+            f(*_probe_args(name))
+        except NotImplementedError:
+            report[name] = f"reference ({module}.py not written yet)"
+            continue
+        chosen[name] = f
+        report[name] = f"yours ({module}.py)"
+    return functions(**chosen), report
+
+
 class StepInfo(NamedTuple):
     """What one teaching step did."""
     courant: float        # max |u| dt / l0 over the fluid at the end of the step

@@ -149,3 +149,24 @@ def test_bad_input():
         teaching_step(pos, vel[:-1], 0.001)
     with pytest.raises(ValueError, match="t_end"):
         run_teaching(dam_break("textbook"), -1.0)
+
+
+def test_written_functions_use_the_reference_for_stubs(tmp_path):
+    """A stub (raises NotImplementedError) is replaced by the reference; a written function
+    is used; any other error in the student's code is raised, not hidden."""
+    (tmp_path / "ex06_predict.py").write_text(
+        "def predict(pos, vel, dt, nu, g, re, n0, lam):\n    return pos.copy(), vel.copy()\n")
+    for name in ("ex07_pressure", "ex08_correct"):
+        (tmp_path / f"{name}.py").write_text(
+            "def pressure(*a, **k):\n    raise NotImplementedError\n"
+            "def correct(*a, **k):\n    raise NotImplementedError\n")
+    from mps.teaching import written_functions
+    f, report = written_functions(tmp_path)
+    assert f.predict.__module__ == "ex06_predict" and report["predict"].startswith("yours")
+    assert f.pressure is reference_functions().pressure
+    assert f.correct is reference_functions().correct
+    assert report["pressure"].startswith("reference")
+    (tmp_path / "ex06_predict.py").write_text(
+        "def predict(pos, vel, dt, nu, g, re, n0, lam):\n    return 1 / 0\n")
+    with pytest.raises(ZeroDivisionError):
+        written_functions(tmp_path)
