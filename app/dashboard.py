@@ -24,6 +24,7 @@ in the page; the kernel stays up and the controls stay usable.
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import io
 import threading
@@ -66,13 +67,22 @@ class Resolution:
 
 RESOLUTIONS = {
     "class": Resolution("class", "class scene (l0 = 0.04 m)", "class",
-                        lambda slope, pond, dt: class_scene(slope, pond, dt=dt), 3.5e-6),
+                        lambda slope, pond, **kw: class_scene(slope, pond, **kw), 3.0e-6),
     "fine": Resolution("fine", "finer (l0 = 0.03 m, class switches)", "l0 0.03",
-                       lambda slope, pond, dt: class_scene(slope, pond, l0=0.03, dt=dt),
+                       lambda slope, pond, **kw: class_scene(slope, pond, l0=0.03, **kw),
                        3.0e-6),
     "paper": Resolution("paper", "paper (l0 = 0.02 m, whole channel)", "paper",
-                        lambda slope, pond, dt: weir_surge(0.02, slope, pond, dt=dt), 3.0e-6),
+                        lambda slope, pond, **kw: weir_surge(0.02, slope, pond, **kw), 3.0e-6),
 }
+#: a typical top speed of the surge [m/s] (about 3 m/s in the class scene's runs), used only
+#: to guess how many steps an adaptive time step takes
+SURGE_SPEED = 3.0
+
+
+@functools.lru_cache(maxsize=None)
+def default_adaptive(resolution: str) -> bool:
+    """Whether the scene of ``resolution`` uses the adaptive time step by default."""
+    return bool(RESOLUTIONS[resolution].build(10.0, True).params.adaptive_dt)
 
 
 def default_backend() -> str:
@@ -87,6 +97,8 @@ class RunSpec:
     slope_deg: float = 10.0
     pond: bool = True
     dt: float = DT_DEFAULT
+    #: adaptive time step (dt is then the largest step); None: the scene's own default
+    adaptive: bool | None = None
     t_end: float = T_END
 
     def check(self) -> "RunSpec":
@@ -101,19 +113,34 @@ class RunSpec:
 
     def scene(self):
         self.check()
-        return RESOLUTIONS[self.resolution].build(float(self.slope_deg), bool(self.pond),
-                                                  float(self.dt))
+        kw = dict(dt=float(self.dt))
+        if self.adaptive is not None:
+            kw["adaptive_dt"] = bool(self.adaptive)
+        return RESOLUTIONS[self.resolution].build(float(self.slope_deg), bool(self.pond), **kw)
+
+    def is_adaptive(self) -> bool:
+        return default_adaptive(self.resolution) if self.adaptive is None else self.adaptive
+
+    def normalized(self) -> "RunSpec":
+        """The same run with ``adaptive`` = None when it is the scene's default (so that two
+        specs of one run compare equal)."""
+        self.check()
+        if self.adaptive is not None and self.adaptive == default_adaptive(self.resolution):
+            return replace(self, adaptive=None)
+        return self
 
     def label(self) -> str:
         text = (f"{'pond' if self.pond else 'no pond'}, {self.slope_deg:g}°, "
                 f"{RESOLUTIONS[self.resolution].short}")
-        if self.dt != DT_DEFAULT:
-            text += f", dt {self.dt:g} s"
+        if self.dt != DT_DEFAULT or self.normalized().adaptive is not None:
+            text += f", dt {'≤ ' if self.is_adaptive() else ''}{self.dt:g} s"
         return text
 
     def slug(self) -> str:
         return (f"{self.resolution}_slope{self.slope_deg:g}_{'pond' if self.pond else 'nopond'}"
-                + (f"_dt{self.dt:g}" if self.dt != DT_DEFAULT else ""))
+                + (f"_dt{self.dt:g}" if self.dt != DT_DEFAULT else "")
+                + ("" if self.normalized().adaptive is None else
+                   ("_adaptive" if self.adaptive else "_fixed")))
 
 
 def run_spec(spec: RunSpec, cache: ResultCache | None = None, *, backend=None, progress=None,
@@ -149,7 +176,10 @@ def estimate(spec: RunSpec, cache: ResultCache | None = None, backend=None) -> d
     """What the page says before a run: {'cached', 'seconds', 'particles', 'steps', 'text'}."""
     backend = backend or default_backend()
     scene = spec.scene()
-    steps = int(np.ceil(spec.t_end / spec.dt - 1e-9))
+    step = spec.dt
+    if scene.params.adaptive_dt:
+        step = min(step, scene.params.courant * scene.l0 / SURGE_SPEED)
+    steps = int(np.ceil(spec.t_end / step - 1e-9))
     res = RESOLUTIONS[spec.resolution]
     cached = cache is not None and cache.has(run_key(scene, spec.t_end, SNAPSHOT_INTERVAL,
                                                      backend))
@@ -161,7 +191,8 @@ def estimate(spec: RunSpec, cache: ResultCache | None = None, backend=None) -> d
         text = "in the cache: the answer comes at once"
     else:
         text = (f"expected run time about {_duration(seconds)} ({scene.n} particles × "
-                f"{steps} steps at {rate * 1e6:.2f} µs per particle-step, "
+                f"{'about ' if scene.params.adaptive_dt else ''}{steps} steps at "
+                f"{rate * 1e6:.2f} µs per particle-step, "
                 f"{'measured on this machine' if measured else 'a typical speed'})")
     return dict(cached=cached, seconds=0.0 if cached else seconds, particles=scene.n,
                 steps=steps, text=text)
@@ -308,11 +339,14 @@ class Dashboard:
                                                      else ""), d) for d in DT_CHOICES],
                              value=DT_DEFAULT, description="time step dt",
                              style={"description_width": "initial"})
+        self.adaptive = W.Checkbox(value=default_adaptive("class"), indent=False,
+                                   description="adaptive time step (dt is the largest step)")
         advanced = W.Accordion(children=[W.VBox([
-            self.dt,
-            W.HTML("<small>Large time steps move particles by more than l0 per step "
-                   "(Courant number above 1): the engine stops such a run and says "
-                   "where.</small>")])], titles=("Advanced",), selected_index=None)
+            W.HBox([self.dt, self.adaptive]),
+            W.HTML("<small>With a fixed, large time step particles move by more than l0 "
+                   "per step (Courant number above 1): the engine stops such a run and "
+                   "says where. The adaptive step keeps the Courant number at 0.2.</small>")
+        ])], titles=("Advanced",), selected_index=None)
         self.estimate_html = W.HTML(layout=wide)
         self.run_button = W.Button(description="Run", button_style="success", icon="play",
                                    tooltip="run the engine (or answer from the cache)")
@@ -336,8 +370,9 @@ class Dashboard:
         self.frame_image = W.Image(format="png", layout=W.Layout(width="100%",
                                                                  max_width="960px"))
 
-        for w in (self.pond, self.slope, self.resolution, self.dt):
+        for w in (self.pond, self.slope, self.dt, self.adaptive):
             w.observe(self._on_change, names="value")
+        self.resolution.observe(self._on_resolution, names="value")
         self.run_button.on_click(lambda _: self.start())
         self.cancel_button.on_click(lambda _: self.cancel())
         self.clear_button.on_click(lambda _: self.clear_overlay())
@@ -370,10 +405,17 @@ class Dashboard:
 
     # --- controls ----------------------------------------------------------------------
     def spec(self) -> RunSpec:
-        return RunSpec(resolution=self.resolution.value, slope_deg=float(self.slope.value),
-                       pond=bool(self.pond.value), dt=float(self.dt.value), t_end=self.t_end)
+        spec = RunSpec(resolution=self.resolution.value, slope_deg=float(self.slope.value),
+                       pond=bool(self.pond.value), dt=float(self.dt.value),
+                       adaptive=bool(self.adaptive.value), t_end=self.t_end)
+        return spec.normalized()
 
     def _on_change(self, _change=None):
+        self._update_estimate()
+
+    def _on_resolution(self, change):
+        # each resolution starts with its scene's own time-stepping
+        self.adaptive.value = default_adaptive(change["new"])
         self._update_estimate()
 
     def _update_estimate(self):
@@ -400,7 +442,7 @@ class Dashboard:
         self.message.value = ""
         self.progress.value = 0.0
         self.progress.bar_style = ""
-        self._set_status(f"starting: {spec.label()}")
+        self._set_status("starting…")
         self._thread = threading.Thread(target=self._work, args=(spec,), daemon=True,
                                         name="mps-dashboard-run")
         self._thread.start()
@@ -442,6 +484,7 @@ class Dashboard:
     def _work(self, spec: RunSpec):
         t0 = time.perf_counter()
         try:
+            spec = spec.normalized()
             result, how = run_spec(spec, self.cache, backend=self.backend,
                                    progress=self._on_progress, cancel=self._cancel.is_set)
             took = time.perf_counter() - t0
@@ -469,6 +512,7 @@ class Dashboard:
             self.last_error = e
             self.progress.bar_style = "danger"
             self._set_status("not run: invalid input", "mps-status mps-failed")
+            self.progress.value = 0.0
             self._show_message(f"Invalid input: {e}")
         except Exception as e:     # never let a run take the page down
             self.last_error = e
