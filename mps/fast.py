@@ -129,8 +129,21 @@ def _candidates(pos, kind, radius):
             ys[q] = pos[i, 1]
             fill[c] += 1
     r2 = radius * radius
+    # one branch-free pass: row i is written at base[i] (room for every point of its three
+    # cell columns, the three cells of a column being contiguous in the sorted order)
+    base = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        room = 0
+        if c >= 0:
+            cx = c // ncy
+            cy = c % ncy
+            for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                room += (start[ox * ncy + min(cy + 1, ncy - 1) + 1] -
+                         start[ox * ncy + max(cy - 1, 0)])
+        base[i + 1] = base[i] + room
+    tmp = np.empty(base[n], np.int64)
     off = np.zeros(n + 1, np.int64)
-    # pass 1: counts; the three cells of a column are contiguous in the sorted order
     for i in range(n):
         c = cell_of[i]
         if c < 0:
@@ -139,45 +152,24 @@ def _candidates(pos, kind, radius):
         cy = c % ncy
         x = pos[i, 0]
         y = pos[i, 1]
-        k = 0
-        for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-            a = start[ox * ncy + max(cy - 1, 0)]
-            b = start[ox * ncy + min(cy + 1, ncy - 1) + 1]
-            for q in range(a, b):
-                dx = xs[q] - x
-                dy = ys[q] - y
-                if dx * dx + dy * dy < r2:
-                    k += 1
-        off[i + 1] = k - 1          # i itself is always found
-    for i in range(n):
-        off[i + 1] += off[i]
-    tmp = np.empty(off[n], np.int64)
-    for i in range(n):
-        c = cell_of[i]
-        if c < 0:
-            continue
-        cx = c // ncy
-        cy = c % ncy
-        x = pos[i, 0]
-        y = pos[i, 1]
-        k = off[i]
+        k = base[i]
         for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
             a = start[ox * ncy + max(cy - 1, 0)]
             b = start[ox * ncy + min(cy + 1, ncy - 1) + 1]
             for q in range(a, b):
                 j = items[q]
-                if j == i:
-                    continue
                 dx = xs[q] - x
                 dy = ys[q] - y
-                if dx * dx + dy * dy < r2:
-                    tmp[k] = j
-                    k += 1
+                tmp[k] = j
+                k += (dx * dx + dy * dy < r2) & (j != i)
+        off[i + 1] = k - base[i]
+    for i in range(n):
+        off[i + 1] += off[i]
     # the relation is symmetric: writing the transpose row by row sorts every row by index
     cand = np.empty(off[n], np.int64)
     fill2 = off[:-1].copy()
     for i in range(n):
-        for q in range(off[i], off[i + 1]):
+        for q in range(base[i], base[i] + off[i + 1] - off[i]):
             j = tmp[q]
             cand[fill2[j]] = i
             fill2[j] += 1
@@ -213,17 +205,18 @@ def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_o
         ay = 0.0
         x = pos[i, 0]
         y = pos[i, 1]
+        vix = vel[i, 0]
+        viy = vel[i, 1]
         for q in range(coff[i], coff[i + 1]):
             j = cand[q]
-            if not awake[j]:
-                continue
             dx = pos[j, 0] - x
             dy = pos[j, 1] - y
             d2 = dx * dx + dy * dy
-            if d2 < re2:
-                w = re / np.sqrt(d2) - 1.0
-                ax += (vel[j, 0] - vel[i, 0]) * w
-                ay += (vel[j, 1] - vel[i, 1]) * w
+            # branch-free: w = 0 outside re or for a sleeping j (adding +0.0 is exact)
+            inside = awake[j] & (d2 < re2)
+            w = (re / np.sqrt(d2) - 1.0) if inside else 0.0
+            ax += (vel[j, 0] - vix) * w
+            ay += (vel[j, 1] - viy) * w
         ux = vel[i, 0] + dt * (coef * ax + gx)
         uy = vel[i, 1] + dt * (coef * ay + gy)
         vel_out[i, 0] = ux
