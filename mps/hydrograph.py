@@ -119,3 +119,34 @@ def peaks(extra, inflow=4.0, outflow=6.02, form="count"):
                              if row["peak_q_in"] > 0 else None)
         out[label] = row
     return out
+
+
+def surge_peaks(extra, release_times, inflow=4.0, outflow=6.02, form="count"):
+    """Per-surge peaks of a surge train.
+
+    Surge k owns the windows from its release time to the next surge's release (the last
+    one to the end).  Returns one dict per surge: t_from, t_to, and from the smoothed
+    series peak_q_in, t_peak_in, peak_q_weir, t_peak_weir, peak_ratio.
+    """
+    t = np.asarray(extra["q_t"])
+    secs = np.asarray(extra["q_sections"])
+    q = np.asarray(extra[f"q_{form}_smooth"])
+    starts = sorted(float(v) for v in release_times)
+    out = []
+    for k, t0 in enumerate(starts):
+        t1 = starts[k + 1] if k + 1 < len(starts) else float("inf")
+        w = (t >= t0) & (t < t1)
+        row = dict(surge=k + 1, t_from=t0, t_to=t1 if np.isfinite(t1) else float(t[-1]))
+        for tag, X in (("in", inflow), ("weir", outflow)):
+            s = int(np.argmin(np.abs(secs - X)))
+            if abs(secs[s] - X) > 1e-9:
+                raise ValueError(f"no hydrograph section at x = {X} m")
+            if not w.any():
+                row[f"peak_q_{tag}"], row[f"t_peak_{tag}"] = 0.0, t0
+                continue
+            i = int(np.argmax(np.where(w, q[s], -np.inf)))
+            row[f"peak_q_{tag}"], row[f"t_peak_{tag}"] = float(q[s, i]), float(t[i])
+        row["peak_ratio"] = (row["peak_q_weir"] / row["peak_q_in"]
+                             if row["peak_q_in"] > 0 else None)
+        out.append(row)
+    return out

@@ -126,14 +126,29 @@ def plot_hydrograph(result, ax=None, form="count", label_suffix="", colour=None,
                 label=f"x = {X:g} m{label_suffix}")
         ax.plot(pk[f"t_peak_{tag}"], pk[f"peak_q_{tag}"], "o", color=col)
     ratio = pk["peak_ratio"]
-    ax.plot([], [], " ", label=f"peak ratio {ratio:.2f}" if ratio else "no inflow peak")
+    releases = result.meta.get("releases") or []
+    if releases:
+        from .hydrograph import surge_peaks
+        starts = [0.0] + [r["t_released"] for r in releases]
+        for row in surge_peaks(ex, starts, inflow, outflow, form=form):
+            if row["t_from"] > 0:
+                ax.axvline(row["t_from"], color="0.5", lw=0.8, ls=":")
+            r = row["peak_ratio"]
+            ax.plot([], [], " ", label=f"surge {row['surge']}: ratio "
+                                       f"{r:.2f}" if r else f"surge {row['surge']}: no inflow")
+    else:
+        ax.plot([], [], " ", label=f"peak ratio {ratio:.2f}" if ratio else "no inflow peak")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("q [m$^2$/s]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     info = result.meta.get("info", {})
+    water = (f"{len(releases) + 1} surges" if releases else
+             f"pond {'on' if info.get('pond') else 'off'}")
+    if info.get("slit_height"):
+        water += f", slit {info['slit_height']:g} m"
     ax.set_title(f"hydrographs (l0 = {result.meta['params']['l0']:g} m, slope "
-                 f"{info.get('slope_deg', 0):g} deg, pond {'on' if info.get('pond') else 'off'})")
+                 f"{info.get('slope_deg', 0):g} deg, {water})")
     return ax
 
 

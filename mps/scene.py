@@ -64,8 +64,13 @@ class Scene:
         return len(self.pos)
 
     def counts(self) -> dict:
-        """Number of particles of each kind: {'fluid': ..., 'wall': ..., 'dummy': ...}."""
-        return {KIND_NAMES[k]: int(np.sum(self.kind == k)) for k in (FLUID, WALL, DUMMY)}
+        """Number of particles of each kind: {'fluid': ..., 'wall': ..., 'dummy': ...}
+        (plus 'later': water released during the run, if the scene has any)."""
+        c = {KIND_NAMES[k]: int(np.sum(self.kind == k)) for k in (FLUID, WALL, DUMMY)}
+        later = sum(r["stop"] - r["start"] for r in self.info.get("releases", ()))
+        if later:
+            c["later"] = int(later)
+        return c
 
     def with_params(self, **changes) -> "Scene":
         """The same scene run with changed parameters (l0 cannot change: rebuild instead)."""
@@ -149,12 +154,17 @@ def solid_particles(rects, l0, bbox, n_wall=2, n_dummy=2):
 
 
 def assemble_scene(name, fluid_blocks, solid_rects, params, bbox, *, gravity_dir=(0.0, -1.0),
-                   domain=None, info=None, group_names=None, fluid_vel=None) -> Scene:
+                   domain=None, info=None, group_names=None, fluid_vel=None,
+                   later_blocks=()) -> Scene:
     """Put fluid blocks and solids together into a checked `Scene`.
 
-    ``fluid_blocks`` is a list of (positions, group) with group >= 1.  Checks: every
-    position finite; no two particles closer than 0.99 l0 (no overlap, in particular no
-    fluid inside a wall); every fluid particle inside ``domain``.
+    ``fluid_blocks`` is a list of (positions, group) with group >= 1.  ``later_blocks`` is
+    a list of (positions, group, t_release): water released during the run (a surge
+    train); its particles are stored as GHOST after the walls and listed in
+    ``info["releases"]`` ({t, start, stop, group}), and the run turns them into fluid at
+    t_release once their space is free of water.  Checks: every position finite; no two
+    particles closer than 0.99 l0 (no overlap, in particular no fluid inside a wall; later
+    blocks are checked against the walls); every fluid particle inside ``domain``.
     """
     from .neighbors import neighbor_pairs
     l0 = params.l0
@@ -174,6 +184,12 @@ def assemble_scene(name, fluid_blocks, solid_rects, params, bbox, *, gravity_dir
     if not np.all(np.isfinite(pos)):
         raise ValueError(f"scene {name!r}: particle positions must be finite")
     close = neighbor_pairs(pos, 0.99 * l0)
+    for block, group_id, t_rel in later_blocks:
+        both = np.concatenate([wall_pos, block])
+        c = neighbor_pairs(both, 0.99 * l0)
+        if np.any((c.i < len(wall_pos)) != (c.j < len(wall_pos))):
+            raise ValueError(f"scene {name!r}: the block released at t={t_rel:g} s overlaps "
+                             f"a wall")
     if len(close.i):
         i, j = int(close.i[0]), int(close.j[0])
         raise ValueError(
@@ -192,7 +208,18 @@ def assemble_scene(name, fluid_blocks, solid_rects, params, bbox, *, gravity_dir
     vel = np.zeros_like(pos)
     if fluid_vel is not None:
         vel[:len(fluid)] = fluid_vel
+    info = dict(info or {})
+    releases = []
+    for block, group_id, t_rel in later_blocks:
+        start = len(pos)
+        pos = np.concatenate([pos, block])
+        vel = np.concatenate([vel, np.zeros_like(block)])
+        kind = np.concatenate([kind, np.full(len(block), GHOST, np.int8)])
+        group = np.concatenate([group, np.full(len(block), group_id, np.int8)])
+        releases.append(dict(t=float(t_rel), start=start, stop=len(pos), group=int(group_id)))
+    if releases:
+        info["releases"] = releases
     return Scene(name=name, pos=pos, vel=vel, kind=kind, group=group, params=params,
                  gravity_dir=tuple(float(v) for v in gravity_dir), domain=tuple(domain),
                  solids=tuple(tuple(float(v) for v in r) for r in solid_rects),
-                 info=dict(info or {}), group_names=group_names or {0: "solid", 1: "water"})
+                 info=info, group_names=group_names or {0: "solid", 1: "water"})

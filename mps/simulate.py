@@ -84,6 +84,29 @@ def _through_wall(state, solids, l0):
     return None
 
 
+def _space_is_free(state, scene, rel, l0):
+    """True when no fluid particle is within 0.9 l0 of where a later block will appear."""
+    from .neighbors import neighbor_pairs
+    block = scene.pos[rel["start"]:rel["stop"]]
+    fluid = state.pos[state.kind == FLUID]
+    lo, hi = block.min(axis=0) - l0, block.max(axis=0) + l0
+    near = fluid[np.all((fluid >= lo) & (fluid <= hi), axis=1)]
+    if len(near) == 0:
+        return True
+    both = np.concatenate([block, near])
+    pairs = neighbor_pairs(both, 0.9 * l0)
+    return not np.any((pairs.i < len(block)) != (pairs.j < len(block)))
+
+
+def _release(state, scene, rel):
+    """Turn a later block's particles into fluid at their starting places, at rest."""
+    idx = np.arange(rel["start"], rel["stop"])
+    state.pos[idx] = scene.pos[idx]
+    state.vel[idx] = 0.0
+    state.p[idx] = 0.0
+    state.kind[idx] = FLUID
+
+
 def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         snapshot_interval: float = 0.05, progress=None, cancel=None, solver: str = "cg",
         stages=None, state=None) -> Result:
@@ -142,6 +165,11 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
 
     def result(status, message=""):
         wall = time.perf_counter() - wall0
+        for rel in pending:
+            note = (f"the block planned for t={rel['t']:g} s was never released: its space "
+                    f"was not free of water before the run ended")
+            if note not in warn_list:
+                warn_list.append(note)
         series = {"t": np.asarray(times)}
         for k in diag_names:
             series[k] = np.asarray(diag[k])
@@ -158,6 +186,7 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
                     wall_seconds=wall, compile_seconds=compile_seconds,
                     particle_steps_per_second=particle_steps / wall if wall > 0 else 0.0,
                     status=status, message=message, warnings=warn_list,
+                    releases=released,
                     group_names={str(k): v for k, v in scene.group_names.items()},
                     gravity_dir=list(scene.gravity_dir), domain=list(scene.domain))
         return Result(meta=meta, series=series, snapshots=snap,
@@ -174,6 +203,9 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         raise SimulationUnstable(msg, t=t, step=k, particle=particle, reason=reason,
                                  result=result("unstable", msg))
 
+    pending = [dict(r) for r in scene.info.get("releases", ())]
+    released = []
+
     t, k = 0.0, 0
     bad = _first_bad(state)
     if bad is not None:
@@ -188,6 +220,15 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         if cancel is not None and cancel():
             raise Cancelled(f"run cancelled at t={t:.3f} s", result=result("cancelled",
                                                                            "cancelled"))
+        for rel in [r for r in pending if t >= r["t"] - 1e-9 * params.dt]:
+            if _space_is_free(state, scene, rel, l0):
+                _release(state, scene, rel)
+                pending.remove(rel)
+                released.append(dict(t_planned=rel["t"], t_released=t, delay=t - rel["t"],
+                                     group=rel["group"], particles=rel["stop"] - rel["start"]))
+                if t - rel["t"] > 0.5 * params.dt:
+                    warn_list.append(f"the block planned for t={rel['t']:g} s waited "
+                                     f"{t - rel['t']:.3f} s for its space to clear")
         dt = params.dt
         if params.adaptive_dt:
             fluid = state.kind == FLUID

@@ -27,6 +27,11 @@ def add_parser(sub):
     p.add_argument("--backend", default="auto", help="numba, numpy or auto (default)")
     p.add_argument("--cg-tol", type=float, default=None, dest="cg_tol")
     p.add_argument("--source", default=None, help="PPE source: textbook (default) or mixed")
+    p.add_argument("--surges", type=int, default=1,
+                   help="number of surges (2-3: a train with no pre-filled pond)")
+    p.add_argument("--gap", type=float, default=None, help="seconds between surges (default 5)")
+    p.add_argument("--slit-height", type=float, default=0.0,
+                   help="opening at the foot of the weir [m] (0: solid weir)")
     p.add_argument("--animate", action="store_true", help="also write animation.gif")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -43,8 +48,17 @@ def _weir(args):
     for name in ("cg_tol", "source"):
         if getattr(args, name) is not None:
             kw[name] = getattr(args, name)
-    scene = weir_surge(l0=args.l0, slope_deg=args.slope, pond=args.pond, x_end=args.x_end,
-                       adaptive_dt=args.adaptive_dt, idle_walls=args.idle_walls, **kw)
+    common = dict(l0=args.l0, slope_deg=args.slope, x_end=args.x_end,
+                  adaptive_dt=args.adaptive_dt, idle_walls=args.idle_walls,
+                  slit_height=args.slit_height, **kw)
+    if args.surges != 1:
+        from .scenes.weir import surge_train, TRAIN_GAP
+        gap = TRAIN_GAP if args.gap is None else args.gap
+        scene = surge_train(n_surges=args.surges, gap=gap, **common)
+        if args.t_end == 3.0:              # the default: cover every surge
+            args.t_end = gap * (args.surges - 1) + 3.0
+    else:
+        scene = weir_surge(pond=args.pond, **common)
     box = []
 
     def summarise(result):
@@ -58,6 +72,16 @@ def _weir(args):
             s["volume_crossed_m2"] = {str(x): float(c.sum() * scene.l0 ** 2) for x, c in
                                       zip(result.extra["q_sections"],
                                           result.extra["q_crossings"])}
+        if "releases" in scene.info:
+            from .hydrograph import surge_peaks
+            from .scenes.weir import pond_fill
+            from .plotting import nearest_frames
+            rel = result.meta["releases"]
+            starts = [0.0] + [r["t_released"] for r in rel]
+            s["releases"] = rel
+            s["surges"] = surge_peaks(result.extra, starts)
+            s["pond_fill_at_release"] = [
+                pond_fill(result, nearest_frames(result, [t - 0.05])[0]) for t in starts[1:]]
         return s
 
     plots = [("hydrograph.png", lambda path: _hydro_png(box[0], path)),

@@ -100,3 +100,27 @@ def test_cli_weir_writes_everything(tmp_path):
     # volume closure: what crossed 4.0 m is what the crossing counts say, in m^2
     assert s["volume_crossed_m2"]["4.0"] == pytest.approx(
         r.extra["q_crossings"][0].sum() * 0.05 ** 2)
+
+
+def test_class_scene_keeps_the_weir_hydrograph_of_the_full_scene():
+    """The class scene (l0 = 0.04, computed only to x = 7.0 m, idle walls, adaptive dt)
+    against the full 10 m scene at the same l0, both 3 s.
+
+    Tolerances come from the full scene's own chaotic spread, measured by perturbing
+    nothing but the solver tolerance (cg_tol 1e-6 ... 1e-10, five runs): its 6.02 m
+    hydrograph moved by 6.4-7.2% RMS (of its peak), its peak by up to 16%, the volume
+    over the weir in 3 s by up to 6%.  The bounds below are 1.5 times that spread (the
+    class scene itself measured 5.7%, 0.0% and 3.3%); a switch that changed the physics
+    at the weir (say, a domain cut upstream of the nappe) fails them.
+    """
+    full = run(weir_surge(l0=0.04), 3.0, backend="numba")
+    cls = run(class_scene(), 3.0, backend="numba")
+    qf, qc = full.extra["q_count_smooth"][1], cls.extra["q_count_smooth"][1]
+    rms = float(np.sqrt(np.mean((qc - qf) ** 2)) / qf.max())
+    peak = abs(qc.max() / qf.max() - 1)
+    vol = abs(cls.extra["q_crossings"][1].sum() / full.extra["q_crossings"][1].sum() - 1)
+    print(f"class vs full at l0=0.04: RMS {100 * rms:.1f}% of peak, peak {100 * peak:.1f}%, "
+          f"volume {100 * vol:.1f}%; wall {cls.meta['wall_seconds']:.1f} s vs "
+          f"{full.meta['wall_seconds']:.1f} s")
+    assert rms <= 0.11 and peak <= 0.24 and vol <= 0.09
+    assert cls.meta["n_particles"]["wall"] < full.meta["n_particles"]["wall"]

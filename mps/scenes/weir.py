@@ -31,9 +31,21 @@ from ..scene import (assemble_scene, cells, estimate_count,
 SECTIONS = (4.0, 6.02)
 SLOPE_RANGE = (0.0, 45.0)
 BLOCK, POND = 1, 2
+#: groups of the 2nd, 3rd, ... surge of a train
+SURGE_GROUPS = (3, 4)
+#: gap between the surges of the default train [s].  Chosen from a single surge run to 8 s
+#: (class scene, no pond): the water over the weir falls from its peak near 1.8 s to a
+#: trickle by 5 s, when the fluid left upstream changes by under 1% per 0.5 s (after that
+#: only the surface jitter of the full pond spills over the crest)
+TRAIN_GAP = 5.0
+PAPER_BLOCK = ((0.5, 0.4), (1.5, 0.2))
 
-#: The class scene: the reduced resolution the lessons and the dashboard run.  Its 6.02 m
-#: hydrograph is checked against the full scene at the same l0 (see tests/test_weir.py).
+#: The class scene: the reduced resolution the lessons and the dashboard run: l0 = 0.04 m,
+#: computed only to x = 7.0 m (water past it leaves), idle walls asleep, the adaptive time
+#: step (Courant 0.2 under dt = 0.001 s; at this l0 it only acts on steep, fast cases).
+#: Its 6.02 m hydrograph stays within the full scene's own chaotic spread at the same l0
+#: (RMS <= 11% of the peak, peak <= 24%, volume over the weir <= 9%, 1.5 times the full
+#: scene's spread under solver-tolerance perturbations: tests/test_weir.py).
 CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True)
 
 
@@ -41,11 +53,15 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
                length: float = 10.0, weir_x: float = 6.0, weir_height: float = 0.2,
                weir_thickness: float = 0.1, end_wall_height: float = 0.6,
                block=((0.5, 0.4), (1.5, 0.2)), x_end: float | None = None,
-               sections=SECTIONS, dt: float = 0.001, **params):
+               sections=SECTIONS, dt: float = 0.001, surges=(), slit_height: float = 0.0,
+               **params):
     """Build the weir scene (see the module docstring).  Extra keywords go to `Params`.
 
     ``block`` is a list of (length, height) parts laid one after another from x = 0
-    (empty: no surge, e.g. a still pond).
+    (empty: no surge, e.g. a still pond).  ``surges`` is a list of (t_release, block):
+    more blocks released at the upstream end during the run, each once its space is free
+    of water (a surge train, see `surge_train`).  ``slit_height`` > 0 opens the weir at
+    bed level up to that height (a slit check dam, so a pond drains between surges).
     ``dt`` defaults to the paper's 0.001 s.  Raises ``ValueError`` naming the parameter
     for impossible inputs (slope outside [0, 45] degrees, a weir past the channel end, a
     pond with weir_height <= 0, sections outside the channel, ...).
@@ -73,6 +89,10 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
     if weir_height > 0 and weir_height < l0:
         raise ValueError(f"weir_height={weir_height:g} m is smaller than one particle "
                          f"(l0={l0:g} m); weir_height must be 0 or at least l0")
+    slit_height = check_range("slit_height", slit_height, 0.0, max(weir_height - l0, 0.0))
+    if 0 < slit_height < l0:
+        raise ValueError(f"slit_height={slit_height:g} m is smaller than one particle (l0="
+                         f"{l0:g} m); slit_height must be 0 or in [l0, weir_height - l0]")
     sections = tuple(float(s) for s in sections)
     for s in sections:
         if not (0.0 < s < x_end):
@@ -105,20 +125,9 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
               (-t, x_end, -t, 0.0)]                     # the bed
     has_weir = weir_height > 0 and weir_x < x_end
     if has_weir:
-        solids.append((weir_x, min(weir_x + weir_thickness, x_end), 0.0, weir_height))
+        solids.append((weir_x, min(weir_x + weir_thickness, x_end), slit_height, weir_height))
 
-    # the L-shaped block: parts side by side from x = 0, filled on the scene's one lattice
-    # (cell centres (i + 1/2) l0; a cell belongs to the part its centre falls in)
-    parts, x0 = [], 0.0
-    for a, b in block:
-        xs = (np.arange(int(math.floor(x0 / l0 + 1e-9)), int(math.floor((x0 + a) / l0 - 1e-9) + 1))
-              + 0.5) * l0
-        xs = xs[(xs >= x0 - 1e-9 * l0) & (xs < x0 + a - 1e-9 * l0)]
-        ys = cells(0.0, b, l0)
-        gx, gy = np.meshgrid(xs, ys, indexing="ij")
-        parts.append(np.column_stack([gx.ravel(), gy.ravel()]))
-        x0 += a
-    block_pos = np.concatenate(parts) if parts else np.zeros((0, 2))
+    block_pos = _block_particles(block, l0)
     fluid = [(block_pos, BLOCK)]
     pond_info = {}
     if pond and has_weir:
@@ -135,6 +144,22 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
         fluid.append((pond_pos, POND))
         pond_info = dict(pond_start_x=float(weir_x - reach), pond_particles=len(pond_pos))
 
+    later = []
+    for k, item in enumerate(surges or ()):
+        try:
+            t_rel, blk = item
+        except (TypeError, ValueError):
+            raise ValueError(f"surges[{k}]={item!r} must be a pair (t_release, block)") from None
+        t_rel = check_range(f"surges[{k}] t_release", t_rel, 0.0, 1.0e4)
+        blk = [(check_positive("surge block length", a, 100.0),
+                check_positive("surge block height", b, 100.0)) for a, b in blk]
+        if sum(a for a, _ in blk) > (weir_x if has_weir else x_end) or \
+                max(b for _, b in blk) > end_wall_height:
+            raise ValueError(f"surges[{k}]: the block does not fit between the end wall "
+                             f"and the weir")
+        later.append((_block_particles(blk, l0), SURGE_GROUPS[min(k, len(SURGE_GROUPS) - 1)],
+                      t_rel))
+
     gravity_dir = (math.sin(theta), -math.cos(theta))
     domain = (-t, x_end, -t, top + 1.0)
     eff_h = len(cells(0.0, weir_height, l0)) * l0 if has_weir else 0.0
@@ -142,10 +167,67 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
                 weir_height=weir_height, weir_thickness=weir_thickness,
                 weir_height_effective=eff_h, end_wall_height=end_wall_height,
                 block=[list(b) for b in block], block_particles=len(block_pos), pond=bool(pond),
-                sections=list(sections), wall_face_x=0.0, **pond_info)
+                sections=list(sections), wall_face_x=0.0, slit_height=slit_height,
+                **pond_info)
+    if pond_info == {} and has_weir:
+        reach = weir_height / math.tan(theta) if theta > 0 else weir_x
+        info["pond_region"] = [max(weir_x - reach, 0.0), weir_x]
     return assemble_scene("weir", fluid, solids, p, bbox=(0.0, x_end, 0.0, top),
                           gravity_dir=gravity_dir, domain=domain, info=info,
-                          group_names={0: "solid", BLOCK: "block water", POND: "pond water"})
+                          group_names={0: "solid", BLOCK: "block water", POND: "pond water",
+                                       **{g: f"surge {k + 2}" for k, g in
+                                          enumerate(SURGE_GROUPS)}},
+                          later_blocks=later)
+
+
+def _block_particles(block, l0):
+    """The L-shaped block: parts side by side from x = 0, on the scene's one lattice (cell
+    centres (i + 1/2) l0; a cell belongs to the part its centre falls in)."""
+    parts, x0 = [], 0.0
+    for a, b in block:
+        xs = (np.arange(int(math.floor(x0 / l0 + 1e-9)), int(math.floor((x0 + a) / l0 - 1e-9) + 1))
+              + 0.5) * l0
+        xs = xs[(xs >= x0 - 1e-9 * l0) & (xs < x0 + a - 1e-9 * l0)]
+        ys = cells(0.0, b, l0)
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        parts.append(np.column_stack([gx.ravel(), gy.ravel()]))
+        x0 += a
+    return np.concatenate(parts) if parts else np.zeros((0, 2))
+
+
+def surge_train(l0: float = 0.04, slope_deg: float = 10.0, n_surges: int = 2,
+                gap: float = TRAIN_GAP, slit_height: float = 0.0, block=PAPER_BLOCK, **kw):
+    """The paper's question made real: ``n_surges`` copies of the block, ``gap`` seconds
+    apart, with NO pre-filled pond: the first surge makes the pond the next one runs into.
+
+    With ``slit_height`` > 0 the weir is a slit dam and the pond drains between surges.
+    Other keywords go to `weir_surge` (and through it to `Params`).
+    """
+    if isinstance(n_surges, bool) or not isinstance(n_surges, int) or not 1 <= n_surges <= 3:
+        raise ValueError(f"n_surges={n_surges!r} must be a whole number in [1, 3]")
+    gap = check_positive("gap", gap, 100.0)
+    surges = [(k * gap, block) for k in range(1, n_surges)]
+    return weir_surge(l0=l0, slope_deg=slope_deg, pond=False, block=block, surges=surges,
+                      slit_height=slit_height, **kw)
+
+
+def pond_fill(result, frame):
+    """Fraction of the pond (filled to the crest) that holds water in snapshot ``frame``.
+
+    Counts fluid particles below the horizontal crest-level surface behind the weir,
+    over the number a full pond would hold (its area / l0^2).
+    """
+    info = result.meta["info"]
+    l0 = result.meta["params"]["l0"]
+    theta = math.radians(info["slope_deg"])
+    xw, hw = info["weir_x"], info.get("weir_height_effective") or info["weir_height"]
+    pos = result.snapshots["pos"][frame]
+    p = pos[result.snapshots["kind"][frame] == 0]
+    x, y = p[:, 0], p[:, 1]
+    surface = hw - (xw - x) * math.tan(theta)
+    inside = (x < xw) & (y < surface) & (y > 0)
+    full = 0.5 * hw * hw / max(math.tan(theta), 1e-9) if theta > 0 else hw * xw
+    return float(np.sum(inside) * l0 * l0 / full)
 
 
 def class_scene(slope_deg: float = 10.0, pond: bool = True, **changes):
