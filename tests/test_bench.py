@@ -1,0 +1,82 @@
+"""The work-precision benchmark: a smoke test of ``python -m mps bench --quick`` and the
+small pieces of arithmetic it reports (Pareto front, fitted exponent).
+
+The smoke test asserts no timings (they depend on the machine and its load): it checks
+that the table, the JSON and both plots are written, that every case of the grid ran,
+and that every error of a run that finished is a finite number.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mps.bench import pareto, fit_exponent, primary_error
+
+
+def test_pareto_front_keeps_only_undominated_points():
+    # (time, error): (1, 5) (2, 3) (3, 4) (4, 1) (5, 1): (3, 4) is dominated by (2, 3),
+    # (5, 1) by (4, 1) (same error, more time)
+    pts = [(3, 4), (1, 5), (5, 1), (2, 3), (4, 1)]
+    assert [pts[k] for k in pareto(pts)] == [(1, 5), (2, 3), (4, 1)]
+    # a non-finite error is never on the front
+    assert pareto([(1, float("nan")), (2, 1.0)]) == [1]
+
+
+def test_fitted_exponent_of_a_power_law():
+    n = np.array([500, 1000, 2000, 4000])
+    assert fit_exponent(n, 3e-3 * n ** 1.5) == pytest.approx(1.5, rel=1e-12)
+    assert math.isnan(fit_exponent([1000], [1.0]))
+
+
+def test_bench_rejects_contradictory_flags(tmp_path):
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    for extra in (["--quick", "--full"], ["--quick", "--threads", "0"]):
+        p = subprocess.run([sys.executable, "-m", "mps", "bench", *extra, "--out",
+                            str(tmp_path)], capture_output=True, text=True, env=env,
+                           timeout=60)
+        assert p.returncode == 2, p.stderr
+        assert ("--quick" in p.stderr) or ("threads" in p.stderr)
+
+
+def test_quick_bench_writes_table_json_and_plots(tmp_path):
+    out = tmp_path / "bench"
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, "-m", "mps", "bench", "--quick", "--out", str(out)],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    md = (out / "bench.md").read_text(encoding="utf-8")
+    assert "| case | variant | backend |" in md
+    report = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    runs = report["runs"]
+    cases = {r["case"] for r in runs}
+    assert {"tank", "mm", "weir", "speed"} <= cases
+    # every run is a row of the table
+    assert md.count("\n| ") >= len(runs) + 1
+    # the issue-2 table: textbook dam break at three sizes on both backends, and the
+    # textbook-mode baseline
+    speed = {(r["backend"], round(r["l0"], 6)) for r in runs if r["case"] == "speed"}
+    for l0 in (0.025, 0.0125, 0.01):
+        assert ("numba", l0) in speed and ("numpy", l0) in speed
+    assert any(b == "textbook" for b, _ in speed)
+    # errors of the runs that finished are finite numbers
+    finished = [r for r in runs if r["case"] in ("tank", "mm", "weir") and r["status"] == "ok"]
+    assert len(finished) >= 12
+    for r in finished:
+        e = primary_error(r)
+        assert e is not None and math.isfinite(e), (r["case"], r["variant"], r["errors"])
+        for k, v in r["errors"].items():
+            if isinstance(v, float):
+                assert math.isfinite(v), (r["variant"], k, v)
+    for case in ("tank", "mm", "weir"):
+        assert report["pareto"][case], case
+    for v in report["scaling"].values():
+        assert math.isfinite(v["exponent"])
+    for name in ("work_precision.png", "scaling.png"):
+        data = (out / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
