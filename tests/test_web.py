@@ -160,6 +160,13 @@ def test_readouts_show_the_stored_numbers():
     assert ro["ro-run"] == "slope 7\u00b0, pond off"
     assert ro["ro-count"] == "1 block + 1 pond"
     assert page.readouts(r, 99)["ro-count"] == "1 block + 0 pond"  # clamped to the last frame
+    assert ro["ro-note"] == ""
+    r.meta = {"status": "unstable", "t_reached": 2.878, "message": "run unstable at t=2.8780 s"}
+    assert page.readouts(r, 0)["ro-note"].startswith(
+        "The engine stopped this run at t = 2.88 s: run unstable at t=2.8780 s")
+    r.meta = {"status": "ok", "warnings": ["at t=2.6 s every fluid particle is free surface"]}
+    assert page.readouts(r, 0)["ro-note"] == ("Engine warning: at t=2.6 s every fluid "
+                                              "particle is free surface")
     # no peak at the inflow (run too short): no ratio
     assert page.readouts(_fake_run(dict(pk, peak_q_in=0.0, peak_ratio=None)), 0)["ro-ratio"] == "-"
 
@@ -239,6 +246,17 @@ def test_run_live_reports_progress_and_unstable_runs(monkeypatch):
     monkeypatch.setattr(mps.simulate, "run", unstable)
     r = page.single_run(live.run_live(5.0, False, 0.5))
     assert r.meta["status"] == "unstable" and "test" in r.meta["message"]
+
+
+def test_modules_needing_numba_or_matplotlib_stay_out_of_the_browser(tmp_path):
+    cases = {"a.py": "import numba\n", "b.py": "from matplotlib import pyplot\n",
+             "c.py": "import numpy as np\ndef f():\n    import numba\n",
+             "d.py": "from . import fast\n", "e.py": "def (:\n"}
+    for name, src in cases.items():
+        (tmp_path / name).write_text(src)
+    got = {name: build.needs_native(tmp_path / name) for name in cases}
+    assert got == {"a.py": True, "b.py": True, "c.py": False, "d.py": False, "e.py": True}
+    assert build.needs_native(Path(bundle.__file__).parents[2] / "mps" / "fast.py")
 
 
 def test_live_zip_runs_without_numba_or_matplotlib(tmp_path):

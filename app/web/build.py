@@ -25,6 +25,7 @@ import sys
 import tarfile
 import tempfile
 import time
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -118,13 +119,23 @@ def copy_runtime(pkgs: dict, out: Path):
     """The runtime files the page loads: PyScript's dist (no source maps), Pyodide's core."""
     core = pkgs["@pyscript/core"] / "dist"
     dst = out / "pyscript"
-    if dst.exists():
-        shutil.rmtree(dst)
-    shutil.copytree(core, dst, ignore=shutil.ignore_patterns("*.map"))
+    tmp = Path(tempfile.mkdtemp(prefix=".pyscript-", dir=out))
+    shutil.copytree(core, tmp / "d", ignore=shutil.ignore_patterns("*.map"))
+    if dst.exists():  # swap, so that a page being served never sees half a folder
+        os.replace(dst, tmp / "old")
+    os.replace(tmp / "d", dst)
+    shutil.rmtree(tmp, ignore_errors=True)
     dst = out / "pyodide"
     dst.mkdir(parents=True, exist_ok=True)
     for f in PYODIDE_FILES:
-        shutil.copy2(pkgs["pyodide"] / f, dst / f)
+        src = pkgs["pyodide"] / f
+        if (dst / f).exists() and (dst / f).stat().st_size == src.stat().st_size and \
+                (dst / f).stat().st_mtime >= src.stat().st_mtime:
+            continue
+        fd, part = tempfile.mkstemp(prefix=".tmp-", dir=dst)
+        os.close(fd)
+        shutil.copy2(src, part)
+        os.replace(part, dst / f)
 
 
 # ---------------------------------------------------------------------------------------
@@ -153,8 +164,8 @@ def parse_slopes(text: str) -> tuple:
 
 def engine_hash() -> str:
     """Hash of the engine's and the encoder's source: a changed engine invalidates the cache."""
-    h = hashlib.sha256()
-    files = sorted((ROOT / "mps").rglob("*.py")) + [HERE / "bundle.py", HERE / "page.py"]
+    h = hashlib.sha256(f"format {page.FORMAT_VERSION}".encode())
+    files = sorted((ROOT / "mps").rglob("*.py")) + [HERE / "bundle.py"]
     for f in files:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
@@ -184,11 +195,13 @@ def compute_run(slope, pond, t_end, frame_interval, backend, cache, ehash):
     from .bundle import encode_run, pack_runs
     scene = class_scene(slope, pond)
     t0 = time.perf_counter()
-    try:
-        result = run(scene, t_end, backend=backend, snapshot_interval=frame_interval)
-        status, message = "ok", ""
-    except SimulationUnstable as e:
-        result, status, message = e.result, "unstable", str(e)
+    with warnings.catch_warnings():  # the engine keeps them in result.meta["warnings"]
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            result = run(scene, t_end, backend=backend, snapshot_interval=frame_interval)
+            status, message = "ok", ""
+        except SimulationUnstable as e:
+            result, status, message = e.result, "unstable", str(e)
     seconds = time.perf_counter() - t0
     info, blob = encode_run(result, scene, status=status, message=message)
     _atomic_write(path, pack_runs(scene, [(info, blob)]))
@@ -232,11 +245,12 @@ def build_bundle(out: Path, slopes, t_end=T_END, frame_interval=FRAME_INTERVAL,
         for k, task in enumerate(tasks):
             results.append(compute_run(*task))
             info, _, sec, cached = results[-1]
+            m = info["meta"]
             log(f"  [{k + 1}/{len(tasks)}] slope {task[0]:g} deg, pond "
                 f"{'on ' if task[1] else 'off'}: "
                 f"{'cached' if cached else f'{sec:.1f} s'}, peak ratio "
                 f"{page.fmt(info['peaks']['peak_ratio'])}"
-                + ("" if info["meta"]["status"] == "ok" else f" ({info['meta']['status']})"))
+                + ("" if m["status"] == "ok" else f"; {m['message']}"))
     runs = [(info, blob) for info, blob, _, _ in results]
     data = pack_runs(class_scene(slopes[0], True), runs, grid={
         "slopes": list(slopes), "ponds": [True, False], "t_end": t_end,
@@ -258,7 +272,7 @@ def write_live_zip(out: Path):
     os.close(fd)
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         for f in sorted((ROOT / "mps").rglob("*.py")):
-            if f.name in LIVE_EXCLUDE and f.parent == ROOT / "mps":
+            if (f.name in LIVE_EXCLUDE and f.parent == ROOT / "mps") or needs_native(f):
                 continue
             z.write(f, str(f.relative_to(ROOT)))
         z.writestr("app/__init__.py", "")
@@ -267,6 +281,25 @@ def write_live_zip(out: Path):
     os.chmod(tmp, 0o644)
     os.replace(tmp, buf)
     return buf
+
+
+def needs_native(path: Path) -> bool:
+    """True when a module imports numba or matplotlib at its top level (the browser has
+    neither); the numpy path never imports such a module."""
+    import ast
+    try:
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+    except (SyntaxError, UnicodeDecodeError):
+        return True
+    for node in tree.body:
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        if any(n.split(".")[0] in ("numba", "matplotlib") for n in names):
+            return True
+    return False
 
 
 def resolve_pyodide_url(value, out: Path) -> str:
@@ -313,7 +346,7 @@ def build(out=DEFAULT_OUT, slopes=FULL_SLOPES, t_end=T_END, frame_interval=FRAME
     summary = build_bundle(out, slopes, t_end, frame_interval, backend, cache, jobs)
     write_live_zip(out)
     for f in PAGE_FILES:
-        shutil.copy2(HERE / f, out / f)
+        _atomic_write(out / f, (HERE / f).read_bytes())
     site = {"pyodide_url": resolve_pyodide_url(pyodide_url, out),
             "live_timeout_s": live_timeout, "live_load_timeout_s": live_load_timeout,
             "runtime": RUNTIME,

@@ -87,7 +87,8 @@ def encode_run(result, scene, *, live: bool = False, status=None, message=""):
                  "t_reached": float(meta.get("t_reached", 0.0)),
                  "wall_seconds": round(float(meta.get("wall_seconds", 0.0)), 3),
                  "backend": meta.get("backend"), "l0": float(scene.l0),
-                 "n_particles": meta.get("n_particles"), "live": bool(live)},
+                 "n_particles": meta.get("n_particles"), "live": bool(live),
+                 "warnings": [str(w) for w in meta.get("warnings", [])]},
     }
     return info, groups.tobytes() + encode_positions(q)
 

@@ -208,6 +208,7 @@ def readouts(run: Run, frame: int) -> dict:
     return {
         "ro-run": (f"slope {run.slope_deg:g}\u00b0, pond {'on' if run.pond else 'off'}"
                    + (" (live run)" if run.meta.get("live") else "")),
+        "ro-note": run_note(run),
         "ro-t": f"{run.t[frame]:.2f} s",
         "ro-count": f"{c.get(1, 0)} block + {c.get(2, 0)} pond",
         "ro-qin": fmt(pk["peak_q_in"]),
@@ -216,6 +217,18 @@ def readouts(run: Run, frame: int) -> dict:
         "ro-tweir": fmt(pk["t_peak_weir"], 2),
         "ro-ratio": fmt(pk["peak_ratio"]),
     }
+
+
+def run_note(run: Run) -> str:
+    """What the reader must know about a run: it stopped early (unstable), or the water
+    became too thin for a pressure (the engine's warning), else ''."""
+    m = run.meta
+    if m.get("status", "ok") != "ok":
+        return (f"The engine stopped this run at t = {m.get('t_reached', run.t[-1]):.2f} s: "
+                f"{m.get('message', m.get('status'))}. Frames and hydrographs end there.")
+    if m.get("warnings"):
+        return "Engine warning: " + m["warnings"][0]
+    return ""
 
 
 # ---------------------------------------------------------------------------------------
