@@ -351,3 +351,72 @@ def test_worker_reaches_the_engine_when_a_numpy_loads(booted, site):
     assert pg.is_enabled("#live-run") and not pg.is_enabled("#live-cancel")
     assert pg.get_attribute("#status", "data-state") == "ready"
     assert rec.outside == [] and rec.errors == []
+
+
+STUB_WORKER = """
+self.addEventListener("message", async (e) => {
+  const m = e.data;
+  self.postMessage({type: "found", file: "stub"});
+  self.postMessage({type: "ready", numpy: "stub"});
+  self.postMessage({type: "progress", t: m.t_end / 2, t_end: m.t_end, step: 7, wall: 0.5});
+  const q = new URLSearchParams({slope: m.slope_deg, pond: m.pond, t_end: m.t_end,
+                                 url: m.pyodide_url});
+  const r = await fetch("./stub-live-result.bin?" + q);
+  const bytes = new Uint8Array(await r.arrayBuffer());
+  self.postMessage({type: "done", bytes}, [bytes.buffer]);
+});
+"""
+
+
+def test_page_shows_a_live_run(booted, bundle):
+    """The main thread's side of the live protocol, with the worker replaced by a stub
+    that answers with a run computed here by `app.web.live.run_live` (CPython, numpy):
+    the request reaches the worker, progress shows, the result is drawn and read out like
+    a bundle run, and moving a control goes back to the bundle."""
+    from app.web import live
+    pg, rec = booted
+    data = live.run_live(14.5, False, 0.1, frame_interval=0.02)
+    run = page.single_run(data)
+    asked = []
+
+    def result_route(route):
+        asked.append(route.request.url)
+        route.fulfill(status=200, content_type="application/octet-stream", body=data)
+
+    pg.route("**/worker.mjs", lambda route: route.fulfill(
+        status=200, content_type="text/javascript", body=STUB_WORKER))
+    pg.route("**/stub-live-result.bin*", result_route)
+    try:
+        pg.fill("#live-slope", "14.5")
+        pg.fill("#live-tend", "0.1")
+        if pg.is_checked("#live-pond"):
+            pg.click("#live-pond")
+        pg.click("#live-run")
+        pg.wait_for_selector('#live-status[data-state="done"], #live-status[data-state="error"],'
+                             ' #live-status[data-state="unavailable"]', timeout=20_000)
+    finally:
+        pg.unroute("**/worker.mjs")
+        pg.unroute("**/stub-live-result.bin*")
+    text = pg.text_content("#live-status")
+    assert pg.get_attribute("#live-status", "data-state") == "done", text
+    assert "slope 14.5\u00b0, pond off, t_end 0.1 s" in text
+    (url,) = asked
+    assert "slope=14.5" in url and "pond=false" in url and "t_end=0.1" in url
+    assert "url=.%2Fpyodide%2F" in url  # the build's default: the page's own runtime
+    assert pg.eval_on_selector("#live-progress", "p => p.value") == 1
+    # shown like a bundle run: readouts from the live run, frames from its frame count
+    assert pg.text_content("#ro-run") == "slope 14.5\u00b0, pond off (live run)"
+    assert pg.text_content("#slope-label") == "14.5\u00b0 (live)"
+    assert pg.get_attribute("#frame", "max") == str(run.n_frames - 1)
+    assert pg.text_content("#ro-qin") == page.fmt(run.peaks["peak_q_in"])
+    pg.focus("#frame")
+    pg.keyboard.press("End")
+    assert pg.text_content("#ro-t") == f"{run.t[-1]:.2f} s"
+    c = run.count(run.n_frames - 1)
+    assert pg.text_content("#ro-count") == f"{c[1]} block + {c[2]} pond"
+    # a control of the explore mode brings the bundle back
+    pg.click("#pond")
+    assert not pg.get_attribute("#scene", "data-run").startswith("s14.5")
+    assert pg.get_attribute("#frame", "max") == str(bundle.runs[
+        pg.get_attribute("#scene", "data-run")].n_frames - 1)
+    assert rec.outside == [] and rec.errors == []
