@@ -126,12 +126,14 @@ class App:
 
     # -- drawing --------------------------------------------------------------------
     def draw(self):
+        t0 = window.performance.now()
         self.draw_scene()
         self.draw_hydro()
         for k, v in page.readouts(self.run, self.frame).items():
             el(k).textContent = v
         el("scene").dataset.frame = str(self.frame)
         el("scene").dataset.run = self.run.key
+        el("scene").dataset.drawMs = f"{window.performance.now() - t0:.1f}"
 
     def draw_scene(self):
         ctx, v, sc = self.ctx, self.view, self.bundle.scene
