@@ -6,7 +6,8 @@ gravity is (g sin theta, -g cos theta).  Defaults are the paper's (Section 3):
 - bed from x = 0 to ``length`` = 10 m, slope ``slope_deg`` = 10 degrees;
 - an end wall at x = 0, ``end_wall_height`` = 0.6 m;
 - a weir ``weir_height`` = 0.2 m high, upstream face at ``weir_x`` = 6.0 m,
-  ``weir_thickness`` = 0.1 m (not given in the paper), solid: wall particles on its
+  ``weir_thickness`` = 0.1 m (not given in the paper; built at least 3 particles thick,
+  see below), solid: wall particles on its
   faces and crest, dummy particles inside;
 - the L-shaped block released at t = 0: 0.5 m x 0.4 m at the upstream end joined to
   1.5 m x 0.2 m downstream of it;
@@ -15,7 +16,10 @@ gravity is (g sin theta, -g cos theta).  Defaults are the paper's (Section 3):
 - water past ``x_end`` (default: the channel end) leaves the computation.
 
 Every dimension is rounded to the particle lattice (cells of size l0 whose centre lies
-inside the region); ``scene.info`` records the effective dimensions.
+inside the region); ``scene.info`` records the effective dimensions.  The weir is built at
+least 3 l0 thick: at l0 = 0.04 m a 0.1 m weir would be 2 particles thick, its crest
+particles see too few neighbours to hold a pressure, and fast water (16-20 degrees, no
+pond) was pushed into it; 3 particles hold.
 """
 from __future__ import annotations
 
@@ -79,7 +83,8 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
     if x_end > length:
         raise ValueError(f"x_end={x_end:g} m is past the channel end; x_end must be in "
                          f"(0, length={length:g}]")
-    if weir_height > 0 and weir_x + weir_thickness > length:
+    weir_thickness_built = max(weir_thickness, 3 * l0)
+    if weir_height > 0 and weir_x + weir_thickness_built > length:
         raise ValueError(f"the weir (weir_x={weir_x:g} m, weir_thickness={weir_thickness:g} m)"
                          f" lies past the channel end; weir_x must be in (0, "
                          f"{length - weir_thickness:g}] for length={length:g} m")
@@ -125,7 +130,8 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
               (-t, x_end, -t, 0.0)]                     # the bed
     has_weir = weir_height > 0 and weir_x < x_end
     if has_weir:
-        solids.append((weir_x, min(weir_x + weir_thickness, x_end), slit_height, weir_height))
+        solids.append((weir_x, min(weir_x + weir_thickness_built, x_end), slit_height,
+                       weir_height))
 
     block_pos = _block_particles(block, l0)
     fluid = [(block_pos, BLOCK)]
@@ -164,7 +170,8 @@ def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
     domain = (-t, x_end, -t, top + 1.0)
     eff_h = len(cells(0.0, weir_height, l0)) * l0 if has_weir else 0.0
     info = dict(slope_deg=slope, length=length, x_end=x_end, weir_x=weir_x,
-                weir_height=weir_height, weir_thickness=weir_thickness,
+                weir_height=weir_height, weir_thickness=weir_thickness_built,
+                weir_thickness_requested=weir_thickness,
                 weir_height_effective=eff_h, end_wall_height=end_wall_height,
                 block=[list(b) for b in block], block_particles=len(block_pos), pond=bool(pond),
                 sections=list(sections), wall_face_x=0.0, slit_height=slit_height,
