@@ -141,6 +141,7 @@ def _record(case, variant, backend, scene, res, engine_s, extra_errors, t_end):
     return dict(case=case, variant=variant, backend=backend, l0=float(scene.l0),
                 n_particles=n, n_fluid=int(scene.counts()["fluid"]),
                 cg_tol=float(scene.params.cg_tol), source=scene.params.source,
+                compressibility=float(scene.params.compressibility),
                 t_end=float(t_end), t_reached=float(m["t_reached"]), status=m["status"],
                 steps=steps, wall_s=float(m["wall_seconds"]), engine_s=float(engine_s),
                 ms_per_step=1e3 * m["wall_seconds"] / steps,
@@ -200,38 +201,49 @@ def _weir_measures(scene, res):
 
 # ----------------------------------------------------------------------------------------
 # the grids
+#: The accuracy option beyond the textbook: Tanaka & Masunaga's (2010) mixed source term
+#: with quasi-compressibility (the PPE diagonal's c/dt^2 with c = 1e-8 1/Pa, i.e. an
+#: artificial sound speed 1/sqrt(rho c) ~ 316 m/s, instead of water's 0.45e-9).
+ACCURATE = dict(source="mixed", compressibility=1e-8)
+MIXED = dict(source="mixed")
+
 GRIDS = {
     "quick": dict(
         tank_height=0.25, tank_ratios=(10, 14, 18, 22), tank_t_end=0.5,
-        tank_extra=[("mixed", dict(source="mixed"), 22), ("cg_tol=1e-3", dict(cg_tol=1e-3), 22)],
+        tank_extra=[("mixed+QC", ACCURATE, 10), ("mixed+QC", ACCURATE, 22),
+                    ("mixed", MIXED, 22), ("cg_tol=1e-3", dict(cg_tol=1e-3), 22)],
         tank_numpy=(10,),
         mm_ratios=(8, 10, 12, 15), mm_extra=[("cg_tol=1e-3", dict(cg_tol=1e-3), 15),
-                                             ("mixed", dict(source="mixed"), 15)],
+                                             ("mixed+QC", ACCURATE, 15)],
         mm_numpy=(8,),
-        weir_l0=(0.1, 0.08, 0.06, 0.05), weir_t_end=2.0,
+        weir_l0=(0.1, 0.08, 0.06, 0.05), weir_t_end=2.0, weir_extra=[],
         weir_switch_l0=0.08, weir_numpy=(),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=40, textbook_db=(0.025,),
         textbook_steps=5, scaling_weir=(), tol_ladder_l0=None, targets=False),
     "default": dict(
         tank_height=0.5, tank_ratios=(10, 20, 30, 40), tank_t_end=2.0,
-        tank_extra=[("mixed", dict(source="mixed"), 40), ("mixed", dict(source="mixed"), 20)],
+        tank_extra=[("mixed+QC", ACCURATE, 10), ("mixed+QC", ACCURATE, 20),
+                    ("mixed+QC", ACCURATE, 30), ("mixed+QC", ACCURATE, 40),
+                    ("mixed", MIXED, 40)],
         tank_numpy=(10, 20),
-        mm_ratios=(10, 15, 20, 25), mm_extra=[("mixed", dict(source="mixed"), 20)],
+        mm_ratios=(10, 15, 20, 25), mm_extra=[("mixed+QC", ACCURATE, k) for k in (10, 15, 20, 25)],
         mm_numpy=(10, 15),
         weir_l0=(0.08, 0.06, 0.05, 0.04, 0.03), weir_t_end=3.0,
+        weir_extra=[("class mixed+QC", ACCURATE, 0.04)],
         weir_switch_l0=0.04, weir_numpy=(0.08,),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=200, textbook_db=(0.025, 0.0125),
         textbook_steps=10, scaling_weir=(0.04, 0.03, 0.02, 0.015), tol_ladder_l0=0.05,
         targets=True),
     "full": dict(
         tank_height=0.5, tank_ratios=(10, 20, 30, 40, 50), tank_t_end=2.0,
-        tank_extra=[("mixed", dict(source="mixed"), 40), ("mixed", dict(source="mixed"), 20),
-                    ("mixed", dict(source="mixed"), 30)],
+        tank_extra=[("mixed+QC", ACCURATE, k) for k in (10, 20, 30, 40, 50)] +
+                   [("mixed", MIXED, 40)],
         tank_numpy=(10, 20, 30),
-        mm_ratios=(10, 15, 20, 25, 30), mm_extra=[("mixed", dict(source="mixed"), 20),
-                                                  ("mixed", dict(source="mixed"), 30)],
+        mm_ratios=(10, 15, 20, 25, 30),
+        mm_extra=[("mixed+QC", ACCURATE, k) for k in (10, 15, 20, 25, 30)],
         mm_numpy=(10, 15, 20),
         weir_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02), weir_t_end=3.0,
+        weir_extra=[("class mixed+QC", ACCURATE, 0.04), ("class mixed+QC", ACCURATE, 0.03)],
         weir_switch_l0=0.04, weir_numpy=(0.08, 0.06),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=300, textbook_db=(0.025, 0.0125, 0.01),
         textbook_steps=5, scaling_weir=(0.04, 0.03, 0.02, 0.015, 0.01), tol_ladder_l0=0.04,
@@ -301,6 +313,10 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
             weir_runs.append(add("weir", "class switches", "numpy", sc, T,
                                  lambda r, sc=sc: _weir_measures(sc, r),
                                  snapshot_interval=snap))
+    for name, kw, l0 in G["weir_extra"]:
+        sc = class_scene(l0=l0, **kw)
+        weir_runs.append(add("weir", name, fast, sc, T, lambda r, sc=sc: _weir_measures(sc, r),
+                             snapshot_interval=snap))
     l0 = G["weir_switch_l0"]
     switches = [("full scene, all walls", dict(x_end=None, idle_walls=False)),
                 ("full scene, idle_walls", dict(x_end=None, idle_walls=True)),
@@ -470,9 +486,15 @@ def targets(runs, scal):
     if rat:
         t["numpy/numba time per step (max over sizes) <= 8"] = max(rat)
     for r in runs:
-        if r["case"] == "tank" and r["variant"] == "mixed H/l0=40":
-            t["mixed still tank H/l0=40 spread <= 0.05"] = r["errors"]["error_std"]
-            t["mixed still tank H/l0=40 |mean error| <= 0.01"] = abs(r["errors"]["error_mean"])
+        e = r["errors"]
+        if r["case"] == "tank" and r["variant"].endswith("H/l0=40"):
+            name = r["variant"].split(" ")[0]
+            t[f"{name} still tank H/l0=40 spread <= 0.05"] = e["error_std"]
+            t[f"{name} still tank H/l0=40 |mean error| <= 0.01"] = abs(e["error_mean"])
+        if r["case"] == "mm" and r["variant"].endswith("a/l0=20") and r["backend"] == "numba" \
+                and r["cg_tol"] == 1e-8:
+            t[f"{r['variant'].split(' ')[0]} Martin & Moyce a/l0=20 aligned RMS"] = \
+                e["rms_aligned"]
     return t
 
 
@@ -542,8 +564,9 @@ def plot(report, out):
             e = primary_error(r)
             if e is None or not np.isfinite(e) or e <= 0:
                 continue
-            c = "C1" if r["source"] == "mixed" else ("C2" if "cg_tol" in r["variant"] or
-                                                     r["cg_tol"] != 1e-8 else "C0")
+            c = ("C3" if "mixed+QC" in r["variant"] else "C1" if r["source"] == "mixed" else
+                 "C2" if r["cg_tol"] != 1e-8 else
+                 "C4" if r["case"] == "weir" and r["variant"] != "class switches" else "C0")
             ax.loglog(r["wall_s"], e, markers.get(r["backend"], "o"), color=c, alpha=0.8)
         pts = report["pareto"][case]
         if pts:
@@ -557,6 +580,9 @@ def plot(report, out):
     handles = [Line2D([], [], marker="o", ls="", color="C0", label="textbook, numba"),
                Line2D([], [], marker="s", ls="", color="C0", label="textbook, numpy"),
                Line2D([], [], marker="o", ls="", color="C1", label="mixed source"),
+               Line2D([], [], marker="o", ls="", color="C3",
+                      label="mixed + quasi-compressibility"),
+               Line2D([], [], marker="o", ls="", color="C4", label="weir switches"),
                Line2D([], [], marker="o", ls="", color="C2", label="loose cg_tol"),
                Line2D([], [], ls="--", color="k", label="Pareto front")]
     axes[0].legend(handles=handles, fontsize=8)

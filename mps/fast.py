@@ -373,7 +373,7 @@ def _connect(bc, off, nbr, conn, queue):
 
 @njit(cache=True)
 def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add, b_all, p_prev,
-              local, rows, ptr, mid, col, vs, sq, dh, b, x):
+              local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
     first in each row, then the upper ones; ``mid[k]`` splits them.
@@ -398,23 +398,27 @@ def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add, b_all, p
         i = rows[k]
         d = 0.0
         mid[k] = -1
+        nu = 0
         for q in range(off[i], off[i + 1]):
             j = nbr[q]
             if kind[j] == DUMMY:
                 continue
             c = a_coef * (re_lap / dist[q] - 1.0)
             d += c
-            if bc[j] == INNER and j < i:
-                col[p] = local[j]
-                vs[p] = c
-                p += 1
+            if bc[j] == INNER:
+                if j < i:
+                    col[p] = local[j]
+                    vs[p] = c
+                    p += 1
+                else:
+                    tj[nu] = local[j]
+                    tv[nu] = c
+                    nu += 1
         mid[k] = p
-        for q in range(off[i], off[i + 1]):
-            j = nbr[q]
-            if bc[j] == INNER and j > i:
-                col[p] = local[j]
-                vs[p] = a_coef * (re_lap / dist[q] - 1.0)
-                p += 1
+        for q in range(nu):
+            col[p] = tj[q]
+            vs[p] = tv[q]
+            p += 1
         d += diag_add
         if not conn[i]:
             d *= 2.0
@@ -734,7 +738,7 @@ class NumbaBackend:
         m, n_unconn = _assemble(self.bc, kind, off, nbr, dist, self.conn, P.re_lap, a_coef,
                                 P.compressibility / (dt * dt), self.b_all, p_prev,
                                 self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
-                                self.sq, self.dh, self.b, self.x)
+                                self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd)
         w = self.work
         iters, res, ok = _pcg_sgs(m, self.ptr, self.mid, self.col, self.vs, self.sq, self.dh,
                                   self.b,
