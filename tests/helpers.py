@@ -1,6 +1,8 @@
 """Small helpers shared by the engine tests."""
 from __future__ import annotations
 
+import socket
+
 import numpy as np
 
 from mps.step import State, Constants, step
@@ -15,3 +17,10 @@ def evolve_numpy(scene, steps, params=None):
     for _ in range(steps):
         st, _ = step(st, params, c, g, scene.domain, params.dt)
     return st, c
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now (for test servers)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

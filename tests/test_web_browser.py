@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 from app.web import page
-from conftest import free_port
+from helpers import free_port
 
 pytestmark = pytest.mark.browser
 

@@ -49,22 +49,7 @@ def pytest_addoption(parser):
             pass
 
 
-def _give_back_the_name_conftest(config):
-    """pytest imports every conftest.py under the module name ``conftest``, the last one
-    winning in sys.modules.  Test files that do ``from conftest import free_port`` mean
-    tests/conftest.py; importing this file must not take that name away from it."""
-    if getattr(sys.modules.get("conftest"), "__file__", None) != __file__:
-        return
-    parent = Path(__file__).resolve().parent.parent / "conftest.py"
-    for plugin in config.pluginmanager.get_plugins():
-        f = getattr(plugin, "__file__", None)
-        if f and Path(f).resolve() == parent:
-            sys.modules["conftest"] = plugin
-            return
-
-
 def pytest_configure(config):
-    _give_back_the_name_conftest(config)
     folders = config.getoption("student", default=None) or []
     subs = []
     seen = set()
