@@ -202,9 +202,12 @@ def _weir_measures(scene, res):
 # ----------------------------------------------------------------------------------------
 # the grids
 #: The accuracy option beyond the textbook: Tanaka & Masunaga's (2010) mixed source term
-#: with quasi-compressibility (the PPE diagonal's c/dt^2 with c = 1e-8 1/Pa, i.e. an
-#: artificial sound speed 1/sqrt(rho c) ~ 316 m/s, instead of water's 0.45e-9).
-ACCURATE = dict(source="mixed", compressibility=1e-8)
+#: (density weight 0.02) with quasi-compressibility: the PPE diagonal's c/dt^2 with
+#: c = 1e-7 1/Pa, an artificial sound speed 1/sqrt(rho c) = 100 m/s (more than 10 times
+#: the fastest flow of these scenes, so the density changes stay below 0.1%), instead of
+#: water's 0.45e-9.  Tuned on the still tank at H/l0 = 40 (weights 0.003-0.03,
+#: c = 1e-8..2e-7 tried) and checked on Martin & Moyce at a/l0 = 20.
+ACCURATE = dict(source="mixed", mixed_weight=0.02, compressibility=1e-7)
 MIXED = dict(source="mixed")
 
 GRIDS = {
