@@ -267,16 +267,21 @@ class FrameRenderer:
         FigureCanvasAgg(self.fig)
         ax = self.ax = self.fig.add_subplot()
         pos0, kind0 = self.snap["pos"][0], self.snap["kind"][0]
+        self.fig.subplots_adjust(left=0.04, right=0.99, top=0.86, bottom=0.22)
+        # marker diameter = 0.9 l0 on the drawing's scale (points^2 for scatter)
+        l0 = float(result.meta.get("params", {}).get("l0", 0.04))
+        width_pt = 9.6 * 72 * 0.95
+        diam = 0.9 * l0 * width_pt / (x_end + 0.25)
         w = kind0 == WALL
-        ax.scatter(pos0[w, 0], pos0[w, 1], s=1.5, c=WALL_COLOUR, marker="s", linewidths=0)
-        self.water = ax.scatter([], [], s=3.0, linewidths=0)
+        ax.scatter(pos0[w, 0], pos0[w, 1], s=0.5 * diam ** 2, c=WALL_COLOUR, marker="s",
+                   linewidths=0)
+        self.water = ax.scatter([], [], s=diam ** 2, linewidths=0)
         ax.set_xlim(-0.2, x_end + 0.05)
         ax.set_ylim(-0.2, 0.75)
         ax.set_aspect("equal")
         ax.set_xlabel("x along the bed [m]   (blue: block water, red: pond water)", fontsize=8)
         ax.tick_params(labelsize=7)
         self.title = ax.set_title("", fontsize=9)
-        self.fig.subplots_adjust(left=0.04, right=0.99, top=0.86, bottom=0.22)
         self._cache = {}
 
     def png(self, k: int) -> bytes:
@@ -318,7 +323,7 @@ class Dashboard:
         self._thread = None
         self._cancel = threading.Event()
         self._lock = threading.RLock()  # matplotlib drawing, state changes
-        self._last_progress = 0.0
+        self.run_count = 0             # runs started (the status carries it: data-run)
         self.build_widgets()
 
     # --- widgets -----------------------------------------------------------------------
@@ -354,7 +359,8 @@ class Dashboard:
                                       icon="stop", disabled=True)
         self.progress = W.FloatProgress(value=0.0, min=0.0, max=1.0, description="",
                                         layout=W.Layout(width="24em"))
-        self.status = W.HTML(value="<span class='mps-status'>ready</span>", layout=wide)
+        self.status = W.HTML(value="<span class='mps-status' data-run='0'>ready</span>",
+                             layout=wide)
         self.message = W.HTML(value="", layout=wide)
         self.readout_html = W.HTML(value="", layout=wide)
         self.hydro_image = W.Image(format="png", layout=W.Layout(width="100%",
@@ -370,6 +376,15 @@ class Dashboard:
         self.frame_image = W.Image(format="png", layout=W.Layout(width="100%",
                                                                  max_width="960px"))
 
+        # stable CSS classes for tests and for a lecturer's own styling
+        for w, cls in ((self.pond, "mps-pond"), (self.slope, "mps-slope"),
+                       (self.resolution, "mps-resolution"), (self.dt, "mps-dt"),
+                       (self.adaptive, "mps-adaptive"), (self.run_button, "mps-run"),
+                       (self.cancel_button, "mps-cancel"), (self.clear_button, "mps-clear"),
+                       (self.progress, "mps-progress"), (self.hydro_image, "mps-hydrograph"),
+                       (self.frame_image, "mps-frame"), (self.play, "mps-play"),
+                       (self.frame, "mps-frame-slider"), (advanced, "mps-advanced")):
+            w.add_class(cls)
         for w in (self.pond, self.slope, self.dt, self.adaptive):
             w.observe(self._on_change, names="value")
         self.resolution.observe(self._on_resolution, names="value")
@@ -437,6 +452,7 @@ class Dashboard:
             return self._thread
         spec = spec or self.spec()
         self._cancel.clear()
+        self.run_count += 1
         self.run_button.disabled = True
         self.cancel_button.disabled = False
         self.message.value = ""
@@ -466,7 +482,8 @@ class Dashboard:
 
     # --- the run (background thread) ---------------------------------------------------
     def _set_status(self, text, cls="mps-status"):
-        self.status.value = f"<span class='{cls}'>{html.escape(text)}</span>"
+        self.status.value = (f"<span class='{cls}' data-run='{self.run_count}'>"
+                             f"{html.escape(text)}</span>")
 
     def _show_message(self, text, kind="error"):
         colour = {"error": "#b00020", "info": "#555"}[kind]
@@ -483,6 +500,7 @@ class Dashboard:
 
     def _work(self, spec: RunSpec):
         t0 = time.perf_counter()
+        final = ("failed", "mps-status mps-failed")
         try:
             spec = spec.normalized()
             result, how = run_spec(spec, self.cache, backend=self.backend,
@@ -493,16 +511,15 @@ class Dashboard:
             self._show_result(spec, result, how)
             where = {"cache": "from the cache", "shared": "computed by another session",
                      "computed": "computed"}[how]
-            self._set_status(f"done: {spec.label()} ({where}, {took:.1f} s)",
-                             "mps-status mps-done")
+            final = (f"done: {spec.label()} ({where}, {took:.1f} s)", "mps-status mps-done")
         except Cancelled as e:
             self.progress.bar_style = "warning"
-            self._set_status(f"cancelled: {spec.label()}", "mps-status mps-cancelled")
+            final = (f"cancelled: {spec.label()}", "mps-status mps-cancelled")
             self._show_message(f"Run cancelled ({e}). Nothing was stored.", "info")
         except SimulationUnstable as e:
             self.last_error = e
             self.progress.bar_style = "danger"
-            self._set_status(f"unstable: {spec.label()}", "mps-status mps-failed")
+            final = (f"unstable: {spec.label()}", "mps-status mps-failed")
             self._show_message(f"The run went unstable and was stopped:\n{e}\n"
                                "The particles recorded up to then are shown; the hydrograph "
                                "and the overlay keep the last good run.")
@@ -511,13 +528,12 @@ class Dashboard:
         except ValueError as e:
             self.last_error = e
             self.progress.bar_style = "danger"
-            self._set_status("not run: invalid input", "mps-status mps-failed")
             self.progress.value = 0.0
+            final = ("not run: invalid input", "mps-status mps-failed")
             self._show_message(f"Invalid input: {e}")
         except Exception as e:     # never let a run take the page down
             self.last_error = e
             self.progress.bar_style = "danger"
-            self._set_status("failed", "mps-status mps-failed")
             self._show_message(f"The run failed: {type(e).__name__}: {e}")
             traceback.print_exc()
         finally:
@@ -527,6 +543,8 @@ class Dashboard:
                 self._update_estimate()
             except Exception:
                 traceback.print_exc()
+            # last: the status says the run is over only when the page is ready again
+            self._set_status(*final)
 
     # --- views -------------------------------------------------------------------------
     def _show_result(self, spec, result, how):

@@ -31,14 +31,18 @@ HERE = Path(__file__).resolve().parent
 NOTEBOOK = HERE / "dashboard.ipynb"
 
 
-def voila_command(port=8866, ip="localhost", no_browser=False, extra=()):
+def voila_command(port=8866, ip="localhost", no_browser=False, extra=(), cull_idle=600):
     """The voila command line that serve runs (a list)."""
     cmd = [sys.executable, "-m", "voila", str(NOTEBOOK), f"--template={setup_assets.TEMPLATE}",
            f"--port={port}", f"--Voila.ip={ip}",
-           # a tab that went away frees its kernel after 10 min; kernels with a page
-           # still connected are never culled (a run may be going in a thread)
-           "--MappingKernelManager.cull_idle_timeout=600",
-           "--MappingKernelManager.cull_interval=60"]
+           # a tab that went away frees its kernel after cull_idle s (10 min); kernels
+           # with a page still connected are never culled (a run may be going in a thread)
+           f"--MappingKernelManager.cull_idle_timeout={cull_idle}",
+           f"--MappingKernelManager.cull_interval={max(1, min(60, cull_idle // 4))}",
+           # when many tabs open at once (a class) the cell's widget output can reach
+           # Voila more than nbclient's default 4 s after the cell finished; Voila then
+           # drops it and that tab never shows the dashboard
+           "--VoilaExecutor.iopub_timeout=120"]
     if no_browser:
         cmd.append("--no-browser")
     return cmd + list(extra)
@@ -70,6 +74,9 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1,
                     help="NUMBA_NUM_THREADS per kernel (0: numba's default); ignored if "
                          "NUMBA_NUM_THREADS is already set")
+    ap.add_argument("--cull-idle", type=int, default=600, metavar="SECONDS",
+                    help="shut down the kernel of a tab that went away after this long "
+                         "(default 600)")
     ap.add_argument("--print", action="store_true",
                     help="print the voila command and environment instead of running it")
     args = ap.parse_args(argv)
@@ -81,7 +88,9 @@ def main(argv=None):
                   "Run `python -m app.setup_assets` once while npm can reach its registry.",
                   file=sys.stderr)
             return 1
-    cmd = voila_command(args.port, args.ip, args.no_browser, extra)
+    if args.cull_idle < 1:
+        ap.error(f"--cull-idle={args.cull_idle} must be at least 1 second")
+    cmd = voila_command(args.port, args.ip, args.no_browser, extra, args.cull_idle)
     env = voila_env(args.threads)
     if args.print:
         print(f"JUPYTER_PATH={env['JUPYTER_PATH']} NUMBA_NUM_THREADS="
