@@ -324,7 +324,9 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
     switches = [("full scene, all walls", dict(x_end=None, idle_walls=False)),
                 ("full scene, idle_walls", dict(x_end=None, idle_walls=True)),
                 ("x_end=7, all walls", dict(x_end=7.0, idle_walls=False)),
-                ("class + adaptive_dt", dict(x_end=7.0, idle_walls=True, adaptive_dt=True))]
+                ("class + adaptive_dt", dict(x_end=7.0, idle_walls=True, adaptive_dt=True)),
+                ("class + adaptive_dt<=0.003", dict(x_end=7.0, idle_walls=True,
+                                                     adaptive_dt=True, dt=0.003))]
     for name, kw in switches:
         sc = weir_surge(l0=l0, **kw)
         weir_runs.append(add("weir", name, fast, sc, T, lambda r, sc=sc: _weir_measures(sc, r),

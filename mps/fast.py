@@ -339,6 +339,12 @@ def _density_bc(pos, vel, kind, awake, off, offn, nbr, dist, re_n, n0, beta, mix
                 ni += 1
                 if kind[i] == FLUID:
                     nfi += 1
+        elif kind[i] == WALL:
+            # an idle wall (out of every loop): n* = 0 < beta n0, a free-surface particle
+            # as in `mps.pressure.classify`; it has no neighbours, so it changes nothing
+            # but the count
+            bc[i] = SURFACE
+            ns += 1
         else:
             bc[i] = NO_EQUATION
         if mixed:
