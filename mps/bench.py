@@ -425,8 +425,10 @@ def pareto(points):
 def fronts(runs):
     out = {}
     for case in ("tank", "mm", "weir"):
+        # the weir's reference run has error 0 by definition: it is not a point of the front
         rs = [r for r in runs if r["case"] == case and r["errors"] and
-              np.isfinite(primary_error(r) if primary_error(r) is not None else np.nan)]
+              np.isfinite(primary_error(r) if primary_error(r) is not None else np.nan)
+              and primary_error(r) > 0]
         pts = [(r["wall_s"], primary_error(r)) for r in rs]
         out[case] = [dict(variant=rs[k]["variant"], backend=rs[k]["backend"], l0=rs[k]["l0"],
                           wall_s=pts[k][0], error=pts[k][1]) for k in pareto(pts)]
@@ -647,10 +649,18 @@ def bench(mode="quick", out="bench-out", threads=1, backends=("numba", "numpy"))
         load_before=round(load0, 2), load_after=round(_load(), 2),
         peak_rss_mb=_maxrss_mb()), compile_seconds=compile_s,
         total_seconds=time.perf_counter() - t0, runs=runs)
+    return render(report, out)
+
+
+def render(report, out):
+    """Summaries (Pareto fronts, exponents, ratios, targets), bench.json, bench.md and the
+    plots from a report's runs (also re-renders a saved bench.json)."""
+    runs = report["runs"]
     report["pareto"] = fronts(runs)
     report["scaling"] = scaling(runs)
     report["ratios"] = ratios(runs)
     report["targets"] = targets(runs, report["scaling"])
+    report.pop("plots", None)
     with open(os.path.join(out, "bench.json"), "w", encoding="utf-8") as fh:
         json.dump(report, fh, indent=1, default=_plain)
     with open(os.path.join(out, "bench.md"), "w", encoding="utf-8") as fh:
