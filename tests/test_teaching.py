@@ -68,17 +68,19 @@ def test_dam_break_front_follows_the_engine():
 
     The two differ only in how walls enter the pressure equation (see mps.teaching's
     docstring), which changes the wall pressure, not the gravity-driven collapse: by
-    t = 0.2 s the front (about 0.6 m from the wall) must agree within one particle size
-    l0 = 0.025 m, and it must really have moved (more than 0.25 m past its start).
+    t = 0.2 s the front (about 0.57 m from the wall) must agree within one particle size
+    l0, and it must really have moved (more than 0.25 m past its start at 0.25 m).
+    l0 = 0.05 m (258 particles) keeps the dense pressure solves of the reference cheap.
     """
     from mps.simulate import run
-    scene = dam_break("textbook")
+    scene = dam_break("textbook", l0=0.05)
     mine = run_teaching(scene, 0.2, snapshot_interval=0.1)
     engine = run(scene, 0.2, backend="numba", snapshot_interval=0.1)
     front_mine, front_engine = mine.series["front"][-1], engine.series["front"][-1]
     assert front_engine > 0.25 + 0.25
     assert abs(front_mine - front_engine) < scene.l0, (front_mine, front_engine)
-    assert mine.meta["status"] == "ok" and mine.meta["steps"] == 200
+    steps = round(0.2 / scene.params.dt)
+    assert mine.meta["status"] == "ok" and mine.meta["steps"] == steps
     assert mine.snapshots["pos"].shape == (3, scene.n, 2)
     assert mine.meta["functions"]["pressure"] == "mps.reference.pressure"
 
