@@ -224,7 +224,8 @@ def teaching_step(pos, vel, dt, *, funcs: Functions | None = None, params: Param
 
 def run_teaching(scene, t_end: float, *, funcs: Functions | None = None, params=None,
                  snapshot_interval: float = 0.02, gauges=None, progress=None) -> Result:
-    """Run ``scene`` (an `mps.scene.Scene`) to ``t_end`` [s] with `teaching_step`.
+    """Run ``scene`` (an `mps.scene.Scene`) to ``t_end`` [s] with `teaching_step`, at the
+    fixed step ``params.dt`` (``adaptive_dt`` is not used here).
 
     The same `Result` as `mps.simulate.run` (snapshots, the scene's gauges such as the
     surge front, meta), so `mps.plotting` draws it.  Stops with `SimulationUnstable`
