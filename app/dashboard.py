@@ -167,7 +167,7 @@ def run_spec(spec: RunSpec, cache: ResultCache | None = None, *, backend=None, p
     key = run_key(scene, spec.t_end, SNAPSHOT_INTERVAL, backend)
     desc = describe(scene, spec.t_end, SNAPSHOT_INTERVAL, backend)
     desc["dashboard"] = dict(resolution=spec.resolution, slope_deg=spec.slope_deg,
-                             pond=spec.pond, dt=spec.dt)
+                             pond=spec.pond, dt=spec.dt, adaptive=spec.is_adaptive())
     return cache.get_or_compute(key, compute, description=desc, progress=progress,
                                 cancel=cancel)
 
@@ -229,8 +229,8 @@ def _light(result):
     return Result(meta=dict(result.meta), extra=dict(result.extra))
 
 
-def hydrograph_png(runs, current=None, dpi=90) -> bytes:
-    """PNG of the hydrographs of ``runs`` [(label, result)], ``current`` drawn last."""
+def hydrograph_png(runs, dpi=90) -> bytes:
+    """PNG of the hydrographs of ``runs`` [(label, result)], oldest first."""
     from matplotlib.figure import Figure
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from mps.plotting import plot_hydrograph

@@ -35,7 +35,11 @@ FIGURES = {}
 # generous limits: the machine is shared; a class-scene run is ~10-15 s on one core
 LOAD_TIMEOUT_MS = 90_000
 RUN_TIMEOUT_S = 180.0
-CULL_S = 20
+# kernels of vanished tabs are culled after CULL_S idle seconds (app.serve: 10 min).  Not
+# shorter: a kernel has no page connected while its page loads, which under the 10-session
+# load takes up to ~40 s here.  (Voila's own page-unload shutdown is refused with 403
+# '_xsrf argument missing', voila-dashboards/voila#1458, so the cull does the work.)
+CULL_S = 45
 
 
 # --- the server --------------------------------------------------------------------------
@@ -77,7 +81,7 @@ class Server:
         self.log = open(self.log_path, "w")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "app.serve", f"--port={self.port}", "--no-browser",
-             f"--cull-idle={CULL_S}"],   # kernels of vanished tabs go after 20 s, not 10 min
+             f"--cull-idle={CULL_S}"],
             cwd=ROOT, env=env, stdout=self.log, stderr=subprocess.STDOUT)
         t0 = time.perf_counter()
         while not self.answers():
@@ -384,7 +388,7 @@ def test_ten_sessions_at_once(browser, server, artifacts_dir):
     two sessions through the cache's lock).  All finish, the server stays up, memory of
     the server and its kernels stays bounded, and closing the pages frees the kernels."""
     n = 10
-    baseline_kernels = len(server.kernels())
+    baseline_kernels = set(server.kernels())     # earlier tests' tabs, maybe not culled yet
     samples = []
     stop = threading.Event()
 
@@ -451,18 +455,18 @@ def test_ten_sessions_at_once(browser, server, artifacts_dir):
                         full_page=True)
     for r in reqs:
         assert r.outside() == [], r.outside()
-    # a closed tab's kernel goes away (Voila's page-unload beacon, else the idle cull of
-    # kernels with no page connected: 10 min in app.serve, CULL_S here): memory does not
-    # pile up over a lecture
+    # a closed tab's kernel goes away (the idle cull of kernels with no page connected:
+    # 10 min in app.serve, CULL_S here): memory does not pile up over a lecture
     t_close = time.time()
     for p in pages:
         p.close(run_before_unload=True)
     for c in contexts:
         c.close()
+    ours = set().union(*(s[2].keys() for s in samples)) - baseline_kernels
     deadline = t_close + CULL_S + 60
-    while len(server.kernels()) > baseline_kernels and time.time() < deadline:
+    while ours & set(server.kernels()) and time.time() < deadline:
         time.sleep(0.5)
-    left = len(server.kernels())
+    left = len(ours & set(server.kernels()))
     FIGURES["kernels_after_close"] = left
     FIGURES["kernels_gone_after_close_s"] = round(time.time() - t_close, 1)
     after = _rss_kib(server.proc.pid) / 1024
@@ -470,7 +474,7 @@ def test_ten_sessions_at_once(browser, server, artifacts_dir):
     # bounds: one kernel (numpy, numba, matplotlib, ipywidgets, a result of ~1200 particles
     # x 61 frames) measured ~200-300 MB; 700 MB would mean results or figures pile up.
     # The server holds no results at all.
-    assert most_kernels >= n
+    assert most_kernels >= n and len(ours) >= n
     assert peak_kernel < 700, FIGURES
     assert peak_server < 700, FIGURES
-    assert left <= baseline_kernels, f"{left} kernels still running after the pages closed"
+    assert left == 0, f"{left} of the sessions' kernels still running after the pages closed"
