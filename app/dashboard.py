@@ -30,6 +30,7 @@ import io
 import threading
 import time
 import traceback
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -61,18 +62,19 @@ class Resolution:
     label: str
     short: str
     build: object              # (slope_deg, pond, dt) -> Scene
-    #: seconds per particle-step assumed before this machine has measured one
+    #: seconds per particle-step assumed before this machine has measured one (numba, one
+    #: thread, measured on the 2-core development machine on 2026-12-14)
     default_rate: float
 
 
 RESOLUTIONS = {
     "class": Resolution("class", "class scene (l0 = 0.04 m)", "class",
-                        lambda slope, pond, **kw: class_scene(slope, pond, **kw), 3.0e-6),
+                        lambda slope, pond, **kw: class_scene(slope, pond, **kw), 1.8e-6),
     "fine": Resolution("fine", "finer (l0 = 0.03 m, class switches)", "l0 0.03",
                        lambda slope, pond, **kw: class_scene(slope, pond, l0=0.03, **kw),
-                       3.0e-6),
+                       2.1e-6),
     "paper": Resolution("paper", "paper (l0 = 0.02 m, whole channel)", "paper",
-                        lambda slope, pond, **kw: weir_surge(0.02, slope, pond, **kw), 3.0e-6),
+                        lambda slope, pond, **kw: weir_surge(0.02, slope, pond, **kw), 2.4e-6),
 }
 #: a typical top speed of the surge [m/s] (about 3 m/s in the class scene's runs), used only
 #: to guess how many steps an adaptive time step takes
@@ -323,6 +325,10 @@ class Dashboard:
         self._thread = None
         self._cancel = threading.Event()
         self._lock = threading.RLock()  # matplotlib drawing, state changes
+        # the engine's warnings (e.g. "every fluid particle is free surface") are kept in
+        # result.meta['warnings'] and shown in the page; do not also print them from the
+        # run thread, where they would land as stray text in the page
+        warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"app\.dashboard")
         self.run_count = 0             # runs started (the status carries it: data-run)
         self.build_widgets()
 
@@ -512,6 +518,9 @@ class Dashboard:
             where = {"cache": "from the cache", "shared": "computed by another session",
                      "computed": "computed"}[how]
             final = (f"done: {spec.label()} ({where}, {took:.1f} s)", "mps-status mps-done")
+            notes = result.meta.get("warnings") or []
+            if notes:
+                self._show_message("Note from the engine: " + "\n".join(notes), "info")
         except Cancelled as e:
             self.progress.bar_style = "warning"
             final = (f"cancelled: {spec.label()}", "mps-status mps-cancelled")

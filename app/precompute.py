@@ -1,7 +1,7 @@
 """Fill the dashboard's results cache for a lecture: ``python -m app.precompute``.
 
 The default grid is pond on/off x slopes 5, 10, 15, 20 degrees at the class scene (8 runs,
-about 10-15 s each on one core).  Every flag narrows or widens the grid::
+a few seconds each on one core).  Every flag narrows or widens the grid::
 
     python -m app.precompute                                  # the default grid
     python -m app.precompute --slopes 10 15 --pond on         # 2 runs

@@ -317,3 +317,16 @@ def test_notebook_only_calls_the_builder():
     lines = [ln.strip() for c in code for ln in c.source.splitlines()
              if ln.strip() and not ln.strip().startswith("#")]
     assert lines == ["from app.dashboard import build", "build()"]
+
+
+def test_notebook_runs_headless_and_shows_the_dashboard(tmp_path, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+    monkeypatch.setenv("MPS_CACHE_DIR", str(tmp_path))
+    nb = nbformat.read(ROOT / "app" / "dashboard.ipynb", as_version=4)
+    NotebookClient(nb, timeout=120, kernel_name="python3",
+                   resources={"metadata": {"path": str(ROOT / "app")}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    assert any("application/vnd.jupyter.widget-view+json" in o.get("data", {})
+               for o in outputs)

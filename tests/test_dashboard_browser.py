@@ -353,6 +353,15 @@ def test_cancel_and_an_unstable_run_leave_the_page_usable(browser, server, artif
     click_run(page)
     page.wait_for_function("() => document.querySelector('.mps-status')"
                            ".textContent.startsWith('running: t =')", timeout=60_000)
+    # the page stays responsive while the engine runs: a slope change comes back with a
+    # new estimate (a round trip through the kernel) within a few seconds
+    before = page.inner_text(".mps-estimate")
+    t0 = time.perf_counter()
+    move_slope(page, +1)
+    page.wait_for_function("(b) => document.querySelector('.mps-estimate').textContent !== b",
+                           arg=before, timeout=10_000)
+    FIGURES["ui_round_trip_during_run_s"] = round(time.perf_counter() - t0, 2)
+    assert status(page).startswith("running")
     t0 = time.perf_counter()
     page.locator("button.mps-cancel").click()
     cls, _ = wait_finished(page, number, timeout=30)
