@@ -56,13 +56,15 @@ class _TimedStepper:
 
     def __init__(self, inner):
         self.inner, self.name, self.seconds, self.calls = inner, inner.name, 0.0, 0
+        self.cpu = 0.0
 
     def step(self, state, dt):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         try:
             return self.inner.step(state, dt)
         finally:
             self.seconds += time.perf_counter() - t
+            self.cpu += time.thread_time() - c
             self.calls += 1
 
 
@@ -100,7 +102,7 @@ def _run(scene, t_end, backend, **kw):
                       solver="dense" if textbook else "cg", **kw)
         except SimulationUnstable as e:
             res = e.result
-    return res, box[0].seconds
+    return res, (box[0].seconds, box[0].cpu)
 
 
 def _peak_memory_mb(scene, backend, steps=10):
@@ -133,8 +135,9 @@ def _warm(backend):
 
 # ----------------------------------------------------------------------------------------
 # one record per run
-def _record(case, variant, backend, scene, res, engine_s, extra_errors, t_end):
+def _record(case, variant, backend, scene, res, engine, extra_errors, t_end):
     m = res.meta
+    engine_s, engine_cpu = engine
     steps = max(int(m["steps"]), 1)
     n = int(sum(scene.counts().values()))
     cg = np.asarray(res.series["cg_iterations"][1:], dtype=float)
@@ -146,6 +149,7 @@ def _record(case, variant, backend, scene, res, engine_s, extra_errors, t_end):
                 steps=steps, wall_s=float(m["wall_seconds"]), engine_s=float(engine_s),
                 ms_per_step=1e3 * m["wall_seconds"] / steps,
                 engine_ms_per_step=1e3 * engine_s / steps,
+                engine_cpu_ms_per_step=1e3 * engine_cpu / steps,
                 particle_steps_per_s=float(m["particle_steps_per_second"]),
                 engine_particle_steps_per_s=(n * steps / engine_s if engine_s > 0 else 0.0),
                 cg_iterations_per_step=float(cg.mean()) if len(cg) else 0.0,
@@ -449,11 +453,10 @@ def scaling(runs):
             rs = sorted([r for r in runs if r["case"] == case and r["backend"] == b],
                         key=lambda r: r["n_particles"])
             if len(rs) >= 2:
+                ms = [r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"]) for r in rs]
                 out[f"{case}/{b}"] = dict(
-                    n=[r["n_particles"] for r in rs],
-                    engine_ms_per_step=[r["engine_ms_per_step"] for r in rs],
-                    exponent=fit_exponent([r["n_particles"] for r in rs],
-                                          [r["engine_ms_per_step"] for r in rs]))
+                    n=[r["n_particles"] for r in rs], engine_cpu_ms_per_step=ms,
+                    exponent=fit_exponent([r["n_particles"] for r in rs], ms))
     return out
 
 
@@ -469,6 +472,8 @@ def ratios(runs):
                 out.append(dict(case=case, variant=r["variant"], l0=r["l0"],
                                 n_particles=r["n_particles"], slow=r["backend"],
                                 ratio_engine=r["engine_ms_per_step"] / f["engine_ms_per_step"],
+                                ratio_cpu=(r["engine_cpu_ms_per_step"] /
+                                           f["engine_cpu_ms_per_step"]),
                                 ratio_wall=r["ms_per_step"] / f["ms_per_step"]))
     return out
 
@@ -488,10 +493,14 @@ def targets(runs, scal):
     if len(s) >= 2:
         t[f"time/step exponent l0 {max(r['l0'] for r in s):g}->{min(r['l0'] for r in s):g} "
           f"<= 1.2"] = fit_exponent([r["n_particles"] for r in s],
-                                     [r["engine_ms_per_step"] for r in s])
-    rat = [x["ratio_engine"] for x in ratios(runs) if x["slow"] == "numpy"]
+                                     [r.get("engine_cpu_ms_per_step",
+                                            r["engine_ms_per_step"]) for r in s])
+    rat = [x for x in ratios(runs) if x["slow"] == "numpy"]
     if rat:
-        t["numpy/numba time per step (max over sizes) <= 8"] = max(rat)
+        t["numpy/numba engine CPU time per step, max over sizes, <= 8"] = \
+            max(x.get("ratio_cpu", x["ratio_engine"]) for x in rat)
+        t["numpy/numba engine CPU time per step, median over sizes"] = \
+            float(np.median([x.get("ratio_cpu", x["ratio_engine"]) for x in rat]))
     for r in runs:
         e = r["errors"]
         if r["case"] == "tank" and r["variant"].endswith("H/l0=40"):
@@ -523,11 +532,13 @@ def markdown(report):
              f"{report['machine']['numba_threads']}, load before {report['machine']['load_before']}"
              f", after {report['machine']['load_after']}; numba compile "
              f"{report['compile_seconds']:.1f} s (excluded).", "",
-             "wall = whole run (gauges, checks); engine = inside the backend's step. "
+             "wall = whole run (gauges, checks); engine = inside the backend's step; engine CPU "
+             "= the same as thread CPU time (robust to other processes' load). "
              "Peak MB: tracemalloc on a short separate run (numpy allocations only).", "",
              "| case | variant | backend | l0 [m] | N | cg_tol | steps | wall [s] | ms/step "
-             "(wall) | ms/step (engine) | particle-steps/s | CG it/step | peak MB | errors |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "(wall) | ms/step (engine) | ms/step (engine CPU) | particle-steps/s | CG it/step "
+             "| peak MB | errors |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in runs:
         pk = f"{r['peak_mb']:.1f}" if r["peak_mb"] is not None else "-"
         st = "" if r["status"] == "ok" else f" **{r['status']}**"
@@ -535,20 +546,22 @@ def markdown(report):
             f"| {r['case']} | {r['variant']} | {r['backend']} | {r['l0']:.4g} | "
             f"{r['n_particles']} | {r['cg_tol']:g} | {r['steps']} | {r['wall_s']:.2f} | "
             f"{r['ms_per_step']:.3f} | {r['engine_ms_per_step']:.3f} | "
+            f"{r.get('engine_cpu_ms_per_step', float('nan')):.3f} | "
             f"{r['particle_steps_per_s']:.3g} | {r['cg_iterations_per_step']:.1f} | {pk} | "
             f"{_fmt_errors(r['errors'])}{st} |")
     lines += ["", "## Speed ratios (same run, side by side)", "",
-              "| case | variant | l0 | N | slower path | ratio (engine) | ratio (wall) |",
-              "|---|---|---|---|---|---|---|"]
+              "| case | variant | l0 | N | slower path | ratio (engine CPU) | ratio (engine) | "
+              "ratio (wall) |", "|---|---|---|---|---|---|---|---|"]
     for x in report["ratios"]:
         lines.append(f"| {x['case']} | {x['variant']} | {x['l0']:.4g} | {x['n_particles']} | "
-                     f"{x['slow']}/numba | {x['ratio_engine']:.2f} | {x['ratio_wall']:.2f} |")
+                     f"{x['slow']}/numba | {x.get('ratio_cpu', float('nan')):.2f} | "
+                     f"{x['ratio_engine']:.2f} | {x['ratio_wall']:.2f} |")
     lines += ["", "## Pareto fronts (wall s, error)", ""]
     for case, pts in report["pareto"].items():
         txt = "; ".join(f"{p['variant']} {p['backend']} ({p['wall_s']:.2f} s, {p['error']:.3g})"
                         for p in pts)
         lines.append(f"- {case} ({ERROR_LABEL[case]}): {txt}")
-    lines += ["", "## Scaling (engine time per step ~ N^k)", ""]
+    lines += ["", "## Scaling (engine CPU time per step ~ N^k)", ""]
     for k, v in report["scaling"].items():
         lines.append(f"- {k}: k = {v['exponent']:.2f} over N = {v['n'][0]}..{v['n'][-1]}")
     if report["targets"]:
@@ -599,9 +612,10 @@ def plot(report, out):
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6.5, 4.6))
     for k, v in report["scaling"].items():
-        ax.loglog(v["n"], v["engine_ms_per_step"], "o-", label=f"{k}: N^{v['exponent']:.2f}")
+        ax.loglog(v["n"], v["engine_cpu_ms_per_step"], "o-",
+                  label=f"{k}: N^{v['exponent']:.2f}")
     ax.set_xlabel("particles N")
-    ax.set_ylabel("engine time per step [ms]")
+    ax.set_ylabel("engine CPU time per step [ms]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
