@@ -20,9 +20,9 @@ import itertools
 import sys
 import time
 
-from .cache import ResultCache, run_key
-from .dashboard import (DT_DEFAULT, RESOLUTIONS, SLOPE_MAX, SLOPE_MIN, SNAPSHOT_INTERVAL,
-                        T_END, RunSpec, default_backend, estimate, run_spec)
+from .cache import ResultCache
+from .dashboard import (DT_DEFAULT, RESOLUTIONS, SLOPE_MAX, SLOPE_MIN, T_END, RunSpec,
+                        default_backend, estimate, run_spec)
 
 
 def _slopes(args):

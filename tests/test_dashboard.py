@@ -24,7 +24,7 @@ from app import cache as cache_mod
 from app import dashboard as dash_mod
 from app import precompute, serve, setup_assets
 from app.cache import ResultCache, run_key
-from app.dashboard import RunSpec, build, run_spec
+from app.dashboard import RunSpec, build
 from mps.errors import Cancelled
 from mps.hydrograph import peaks
 from mps.result import Result
@@ -257,7 +257,6 @@ def test_cancel_stops_a_run_and_stores_nothing(tmp_path):
 # --- precompute, assets, serve, the notebook ---------------------------------------------
 
 def test_precompute_grid_flags():
-    ap_args = ["--slopes", "5", "20", "--pond", "on", "--resolution", "class", "fine"]
     import argparse
     ns = argparse.Namespace(slopes=[5.0, 20.0], slope_range=None, pond="on",
                             resolution=["class", "fine"], dt=0.001, t_end=3.0)
@@ -266,8 +265,8 @@ def test_precompute_grid_flags():
         ("class", 5.0, True), ("class", 20.0, True), ("fine", 5.0, True), ("fine", 20.0, True)]
     ns.slope_range, ns.pond = (5.0, 20.0, 5.0), "both"
     assert len(precompute.grid(ns)) == 4 * 2 * 2
-    with pytest.raises(SystemExit):
-        precompute.main(ap_args[:1] + ["30", "--dry-run"])
+    with pytest.raises(SystemExit):          # a slope the slider does not offer
+        precompute.main(["--slopes", "30", "--dry-run"])
 
 
 def test_precompute_fills_the_cache_the_dashboard_reads(tmp_path, capsys):
