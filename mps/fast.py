@@ -177,10 +177,13 @@ def _candidates(pos, kind, radius):
 
 
 @njit(cache=True)
-def _moved(pos, ref, awake, lim2):
-    """True if an awake particle has moved at least sqrt(lim2) from ``ref``."""
+def _moved(pos, ref, awake, lim2, ghost_at_build):
+    """True if an awake particle has moved at least sqrt(lim2) from ``ref``, or was a
+    ghost (left out of the list) when the list was built."""
     for i in range(pos.shape[0]):
         if awake[i]:
+            if ghost_at_build[i]:
+                return True
             dx = pos[i, 0] - ref[i, 0]
             dy = pos[i, 1] - ref[i, 1]
             if dx * dx + dy * dy >= lim2:
@@ -672,6 +675,7 @@ class NumbaBackend:
         self._cap = -1
         self._coff = None
         self._ref = np.empty((n, 2))
+        self._ghost = np.zeros(n, np.bool_)
         # warm-start history: unclipped solutions of the last two steps of this backend's
         # own run (used only when the incoming state is the one this backend returned)
         self._x1, self._x2 = np.zeros(n), np.zeros(n)
@@ -682,9 +686,11 @@ class NumbaBackend:
     def _list_for(self, pos, kind, awake):
         """The candidate list, rebuilt at ``pos`` if it is missing or stale."""
         lim = 0.5 * self.skin
-        if self._coff is None or _moved(pos, self._ref, awake, lim * lim * (1 - 1e-9)):
+        if self._coff is None or _moved(pos, self._ref, awake, lim * lim * (1 - 1e-9),
+                                        self._ghost):
             self._coff, self._cand = _candidates(pos, kind, self.params.re_lap + self.skin)
             self._ref[:] = pos
+            self._ghost[:] = kind == GHOST
             self.rebuilds += 1
             cap = len(self._cand)
             width = int(np.max(np.diff(self._coff))) if len(self._coff) > 1 else 0
