@@ -42,13 +42,15 @@ class HydrographGauge:
             dt = t - self._t
             w = min(int((t - 1e-9 * dt) / self.window), self.nwin - 1)
             was = self._prev_fluid
+            x_was, x_prev = x[was], self._prev_x[was]
+            fluid = state.kind == FLUID
+            x_f, u_f = x[fluid], state.vel[fluid, 0]
             for s, X in enumerate(self.x):
-                before = self._prev_x[was] < X
-                after = x[was] >= X
+                before = x_prev < X
+                after = x_was >= X
                 self.count[s, w] += int(np.sum(before & after)) - int(np.sum(~before & ~after))
-                fluid = state.kind == FLUID
-                slab = fluid & (np.abs(x - X) < 0.5 * self.l0)
-                self.vel_int[s, w] += dt * float(np.sum(state.vel[slab, 0])) * self.l0
+                slab = np.abs(x_f - X) < 0.5 * self.l0
+                self.vel_int[s, w] += dt * float(np.sum(u_f[slab])) * self.l0
             self.time_in[w] += dt
         self._prev_x = x.copy()
         self._prev_fluid = state.kind == FLUID
