@@ -58,6 +58,8 @@ def make_backend(name, scene, params, consts, solver="cg", stages=None):
 
 def _first_bad(state, fluid_only=True):
     """Index of the first particle with a non-finite position or velocity, or None."""
+    if np.isfinite(state.pos).all() and np.isfinite(state.vel).all():
+        return None                      # the common case, in two passes
     bad = ~(np.isfinite(state.pos).all(axis=1) & np.isfinite(state.vel).all(axis=1))
     if fluid_only:
         bad &= state.kind == FLUID
