@@ -17,7 +17,8 @@ def add_parser(sub):
     g.add_argument("--pond", dest="pond", action="store_true", default=True,
                    help="pond behind the weir filled to the crest (default)")
     g.add_argument("--no-pond", dest="pond", action="store_false", help="no pond")
-    p.add_argument("--t-end", type=float, default=3.0, help="simulated time [s]")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="simulated time [s] (default 3; with --surges, 3 s past the last)")
     p.add_argument("--dt", type=float, default=None, help="(maximum) time step [s]")
     p.add_argument("--adaptive-dt", action="store_true", help="dt from the Courant limit")
     p.add_argument("--idle-walls", action="store_true",
@@ -55,10 +56,10 @@ def _weir(args):
         from .scenes.weir import surge_train, TRAIN_GAP
         gap = TRAIN_GAP if args.gap is None else args.gap
         scene = surge_train(n_surges=args.surges, gap=gap, **common)
-        if args.t_end == 3.0:              # the default: cover every surge
-            args.t_end = gap * (args.surges - 1) + 3.0
+        t_end = gap * (args.surges - 1) + 3.0 if args.t_end is None else args.t_end
     else:
         scene = weir_surge(pond=args.pond, **common)
+        t_end = 3.0 if args.t_end is None else args.t_end
     box = []
 
     def summarise(result):
@@ -88,7 +89,7 @@ def _weir(args):
              ("snapshots.png", lambda path: _snap_png(box[0], path))]
     if args.animate:
         plots.append(("animation.gif", lambda path: _gif(box[0], path)))
-    return scene, args.t_end, summarise, plots, box
+    return scene, t_end, summarise, plots, box
 
 
 def _hydro_png(result, path):

@@ -113,7 +113,7 @@ def test_per_surge_bookkeeping_on_synthetic_hydrographs():
 
 def test_cli_two_surges(tmp_path):
     out = subprocess.run([sys.executable, "-m", "mps", "weir", "--l0", "0.05", "--surges", "2",
-                          "--gap", "1.5", "--t-end", "3.0", "--x-end", "7.0", "--idle-walls",
+                          "--gap", "1.5", "--x-end", "7.0", "--idle-walls",
                           "--slit-height", "0.1", "--out", str(tmp_path), "--quiet"],
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
