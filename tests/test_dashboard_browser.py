@@ -199,10 +199,12 @@ def wait_finished(page, number=None, timeout=RUN_TIMEOUT_S, seen=None):
     returns (status class, seconds waited).  ``seen`` collects the status lines."""
     t0 = time.perf_counter()
     while True:
-        cls = status_class(page) or ""
-        now = run_number(page)
+        # class, run number and text in one read: the status widget is replaced as a
+        # whole, and separate reads could pair the last run's class with the new number
+        cls, now, text = page.eval_on_selector(
+            ".mps-status", "e => [e.className, parseInt(e.dataset.run), e.textContent]")
         if seen is not None:
-            seen.append(status(page))
+            seen.append(text)
         if (number is None or now == number) and \
                 any(k in cls for k in ("mps-done", "mps-failed", "mps-cancelled")):
             return cls, time.perf_counter() - t0
