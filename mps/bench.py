@@ -46,6 +46,8 @@ import tracemalloc
 
 import numpy as np
 
+from .result import jsonable
+
 MM_T_END = 0.2
 
 
@@ -632,14 +634,6 @@ def _load():
         return float("nan")
 
 
-def _plain(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
-
-
 def bench(mode="quick", out="bench-out", threads=1, backends=("numba", "numpy")):
     """Run the benchmark of ``mode`` and write its files to ``out``; returns the report."""
     if mode not in GRIDS:
@@ -676,7 +670,7 @@ def render(report, out):
     report["targets"] = targets(runs, report["scaling"])
     report.pop("plots", None)
     with open(os.path.join(out, "bench.json"), "w", encoding="utf-8") as fh:
-        json.dump(report, fh, indent=1, default=_plain)
+        json.dump(report, fh, indent=1, default=jsonable)
     with open(os.path.join(out, "bench.md"), "w", encoding="utf-8") as fh:
         fh.write(markdown(report))
     report["plots"] = plot(report, out)

@@ -14,6 +14,8 @@ import time
 
 import numpy as np
 
+from .result import jsonable
+
 EXIT_OK, EXIT_INPUT, EXIT_UNSTABLE = 0, 2, 3
 
 
@@ -61,7 +63,7 @@ def write_outputs(out, result, summary, plots):
     path = os.path.join(out, "summary.json")
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(summary, fh, indent=2, default=_plain)
+        json.dump(summary, fh, indent=2, default=jsonable)
     os.replace(tmp, path)
     paths.append(path)
     for name, fn in plots:
@@ -70,14 +72,6 @@ def write_outputs(out, result, summary, plots):
         except Exception as e:  # a plot must never hide the run's outcome
             print(f"warning: could not draw {name}: {e}", file=sys.stderr)
     return paths
-
-
-def _plain(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 # ----------------------------------------------------------------------------------------
@@ -170,8 +164,7 @@ def _run_scene(args, builder):
         print(f"\nerror: {e}", file=sys.stderr)
         result, status = e.result, EXIT_UNSTABLE
     box.append(result)
-    paths = write_outputs(args.out, result, summarise(result), plots if status == 0 else
-                          plots)
+    paths = write_outputs(args.out, result, summarise(result), plots)
     for p in paths:
         print(p)
     return status

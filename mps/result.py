@@ -35,7 +35,7 @@ class Result:
 
     def save(self, path) -> str:
         path = os.fspath(path)
-        arrays = {"meta": np.array(json.dumps(self.meta, default=_jsonable))}
+        arrays = {"meta": np.array(json.dumps(self.meta, default=jsonable))}
         for prefix, d in (("series", self.series), ("snap", self.snapshots),
                           ("static", self.static), ("extra", self.extra)):
             for k, v in d.items():
@@ -68,7 +68,8 @@ class Result:
         return out
 
 
-def _jsonable(o):
+def jsonable(o):
+    """``json.dump(default=...)`` for numpy scalars and arrays (and tuples)."""
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):

@@ -20,9 +20,10 @@ from .params import Params
 FLUID, WALL, DUMMY, GHOST = 0, 1, 2, 3
 KIND_NAMES = {FLUID: "fluid", WALL: "wall", DUMMY: "dummy", GHOST: "ghost"}
 
-#: bytes of memory per particle a run needs at most (pairs within 3.1 l0, CSR matrix,
-#: scratch arrays); used to refuse scenes that would not fit.
-BYTES_PER_PARTICLE = 4000
+#: bytes of memory per particle a run needs, to refuse scenes that would not fit: the
+#: benchmark's peak allocations at 2,162 particles were 13 MB on the numpy path (6 kB per
+#: particle; neighbour pairs within 3.1 l0 dominate) and 4.6 MB on the numba path.
+BYTES_PER_PARTICLE = 6000
 
 
 @dataclass(frozen=True, eq=False)

@@ -247,9 +247,6 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         except PressureSolveError as e:
             state = previous
             fail("pressure-solve", str(e), t + dt, k + 1)
-        except FloatingPointError as e:  # pragma: no cover - numpy errstate is not raised
-            state = previous
-            fail("nan", str(e), t + dt, k + 1)
         k += 1
         t = k * params.dt if not params.adaptive_dt else t + dt
         particle_steps += active
