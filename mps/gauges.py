@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import loop_kernels
 from .scene import FLUID, GHOST, WALL, DUMMY
 
 
@@ -70,6 +71,11 @@ class Totals:
         self._rows = []
 
     def record(self, t, state):
+        if loop_kernels.AVAILABLE:
+            nf, ng, v2, rg = loop_kernels.totals(state.pos, state.vel, state.kind,
+                                                 self.gravity[0], self.gravity[1])
+            self._rows.append((int(nf), int(ng), 0.5 * self.m * v2, -self.m * rg))
+            return
         fluid = state.kind == FLUID
         v = state.vel[fluid]
         ke = 0.5 * self.m * float(np.sum(v * v))

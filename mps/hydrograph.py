@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import loop_kernels
 from .scene import FLUID
 
 WINDOW = 0.02      # s, the paper's discharge interval
@@ -35,22 +36,32 @@ class HydrographGauge:
         self._prev_x = None
         self._prev_fluid = None
         self._t = 0.0
+        self._cnt = np.zeros(len(self.x), dtype=np.int64)     # one record's sums
+        self._usum = np.zeros(len(self.x))
 
     def record(self, t, state):
         x = state.pos[:, 0]
         if self._prev_x is not None and t > self._t:
             dt = t - self._t
             w = min(int((t - 1e-9 * dt) / self.window), self.nwin - 1)
-            was = self._prev_fluid
-            x_was, x_prev = x[was], self._prev_x[was]
-            fluid = state.kind == FLUID
-            x_f, u_f = x[fluid], state.vel[fluid, 0]
-            for s, X in enumerate(self.x):
-                before = x_prev < X
-                after = x_was >= X
-                self.count[s, w] += int(np.sum(before & after)) - int(np.sum(~before & ~after))
-                slab = np.abs(x_f - X) < 0.5 * self.l0
-                self.vel_int[s, w] += dt * float(np.sum(u_f[slab])) * self.l0
+            if loop_kernels.AVAILABLE:
+                loop_kernels.crossings(x, self._prev_x, self._prev_fluid, state.kind,
+                                       state.vel[:, 0], self.x, 0.5 * self.l0, self._cnt,
+                                       self._usum)
+                self.count[:, w] += self._cnt
+                self.vel_int[:, w] += dt * self.l0 * self._usum
+            else:
+                was = self._prev_fluid
+                x_was, x_prev = x[was], self._prev_x[was]
+                fluid = state.kind == FLUID
+                x_f, u_f = x[fluid], state.vel[fluid, 0]
+                for s, X in enumerate(self.x):
+                    before = x_prev < X
+                    after = x_was >= X
+                    self.count[s, w] += (int(np.sum(before & after)) -
+                                         int(np.sum(~before & ~after)))
+                    slab = np.abs(x_f - X) < 0.5 * self.l0
+                    self.vel_int[s, w] += dt * float(np.sum(u_f[slab])) * self.l0
             self.time_in[w] += dt
         self._prev_x = x.copy()
         self._prev_fluid = state.kind == FLUID

@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import SimulationUnstable, PressureSolveError, Cancelled
 from .gauges import default_gauges
+from . import loop_kernels
 from .params import check_positive
 from .result import Result
 from .scene import FLUID, GHOST, KIND_NAMES
@@ -218,6 +219,10 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
     next_report = wall0
     thin_warned = False
     n_fixed = int(math.ceil(t_end / params.dt - 1e-9))
+    # the per-step checks in one compiled pass when numba is there (same answers)
+    fast_checks = loop_kernels.AVAILABLE
+    solids = np.asarray(scene.solids, dtype=float).reshape(-1, 4)
+    active = umax2 = None
     while (k < n_fixed) if not params.adaptive_dt else (t < t_end - 1e-9 * params.dt):
         if cancel is not None and cancel():
             raise Cancelled(f"run cancelled at t={t:.3f} s", result=result("cancelled",
@@ -225,6 +230,7 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         for rel in [r for r in pending if t >= r["t"] - 1e-9 * params.dt]:
             if _space_is_free(state, scene, rel, l0):
                 _release(state, scene, rel)
+                active = umax2 = None        # kinds changed: count afresh
                 pending.remove(rel)
                 released.append(dict(t_planned=rel["t"], t_released=t, delay=t - rel["t"],
                                      group=rel["group"], particles=rel["stop"] - rel["start"]))
@@ -233,14 +239,17 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
                                      f"{t - rel['t']:.3f} s for its space to clear")
         dt = params.dt
         if params.adaptive_dt:
-            fluid = state.kind == FLUID
-            umax = float(np.sqrt(np.max(np.sum(state.vel[fluid] ** 2, axis=1)))) \
-                if fluid.any() else 0.0
+            if umax2 is None:
+                fluid = state.kind == FLUID
+                umax2 = float(np.max(np.sum(state.vel[fluid] ** 2, axis=1))) \
+                    if fluid.any() else 0.0
+            umax = math.sqrt(umax2)
             # the velocity can grow by g dt during the step: bound |u| + g dt
             umax = umax + params.g * dt
             dt = min(params.dt, params.courant * l0 / umax) if umax > 0 else params.dt
             dt = min(dt, t_end - t)
-        active = int(np.sum(state.kind != GHOST))
+        if active is None:
+            active = int(np.count_nonzero(state.kind != GHOST))
         previous = state
         try:
             state, info = stepper.step(state, dt)
@@ -250,9 +259,17 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         k += 1
         t = k * params.dt if not params.adaptive_dt else t + dt
         particle_steps += active
-        bad = _first_bad(state)
-        if bad is None and not np.isfinite(state.p).all():
-            bad = int(np.flatnonzero(~np.isfinite(state.p))[0])
+        if fast_checks:
+            bad, wall_hit, active, umax2 = loop_kernels.step_checks(
+                state.pos, state.vel, state.p, state.kind, solids, l0)
+            bad = None if bad < 0 else int(bad)
+            wall_hit = None if wall_hit < 0 else int(wall_hit)
+        else:
+            active = umax2 = None
+            bad = _first_bad(state)
+            if bad is None and not np.isfinite(state.p).all():
+                bad = int(np.flatnonzero(~np.isfinite(state.p))[0])
+            wall_hit = None if bad is not None else _through_wall(state, scene.solids, l0)
         if bad is not None:
             fail("nan", "a position, velocity or pressure became NaN or infinite", t, k, bad)
         if info.courant > params.courant_stop:
@@ -261,7 +278,6 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
             fail("courant", f"Courant number {info.courant:.3g} exceeds courant_stop="
                  f"{params.courant_stop:g} (dt={dt:g} s, l0={l0:g} m): use a smaller dt or "
                  f"adaptive_dt=True", t, k, int(np.argmax(speed)))
-        wall_hit = _through_wall(state, scene.solids, l0)
         if wall_hit is not None:
             fail("through-wall", "a fluid particle went through a wall", t, k, wall_hit)
         if info.n_fluid_inner == 0 and np.any(state.kind == FLUID) and not thin_warned:
