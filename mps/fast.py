@@ -22,8 +22,8 @@ Stage by stage it computes what the numpy reference computes (tests hold the two
 
 Kernels: `_active` (idle walls, as `mps.step.active_mask`), `_candidates` (cell-list
 build of the Verlet list), `_moved`, `_visc_predict` (stages 1-2), `_collision` (3),
-`_filter` (neighbours within re_lap at r**), `_density_bc` (4-6), `_connect` (8),
-`_assemble` (7-8), `_pcg_sgs` (9), `_min_pressure`, `_correct` (9-10), `_outflow` (11).
+`_neighbours_density` (neighbours within re_lap at r**, then 4-6), `_assemble`
+(7-8, with the connectivity search of 8), `_pcg_sgs` (9), `_finish` (P-hat, correction, outflow: 9-11).
 """
 from __future__ import annotations
 
@@ -265,17 +265,32 @@ def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out)
 
 
 @njit(cache=True)
-def _filter(pos, awake, coff, cand, radius, re_n, off, offn, nbr, dist, tmpj, tmpd):
-    """Neighbours within ``radius`` at ``pos`` among awake particles (CSR).  Row i holds
-    first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the others up to
-    ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Branch-free inner loop
-    (the distance tests are unpredictable; a mispredicted branch costs more than a sqrt)."""
+def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, beta, mixed,
+                        gamma, mw, dt, off, offn, nbr, inv, tmpj, tmpd, n_out, bc, b_all):
+    """Stages 4-6 with the neighbour filter they need, in one pass over the particles.
+
+    Neighbours within ``radius`` at ``pos`` among awake particles (CSR, ``inv`` = 1/r):
+    row i holds first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the
+    others up to ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Dummies
+    get empty rows: nothing is computed *for* a dummy, it only appears as a neighbour.
+    The inner loop is branch-free (the distance tests are unpredictable; a mispredicted
+    branch costs more than a sqrt).
+
+    Then n*_i = sum w(r_ij) within re_n over awake j (dummies included); the boundary
+    class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga mix with
+    div u* over non-dummy j, fluid velocities only).
+    Returns (n_surface, n_inner, n_fluid_inner)."""
     n = pos.shape[0]
     r2 = radius * radius
     kn = 0
     off[0] = 0
+    ns = 0
+    ni = 0
+    nfi = 0
     for i in range(n):
-        if awake[i]:
+        s = 0.0
+        ki = kind[i]
+        if awake[i] and ki != DUMMY:
             x = pos[i, 0]
             y = pos[i, 1]
             kf = 0
@@ -287,62 +302,33 @@ def _filter(pos, awake, coff, cand, radius, re_n, off, offn, nbr, dist, tmpj, tm
                 r = np.sqrt(d2)
                 inside = awake[j] & (d2 < r2)
                 near = inside & (r < re_n)
+                ir = 1.0 / r
                 nbr[kn] = j
-                dist[kn] = r
+                inv[kn] = ir
                 kn += near
+                s += (re_n * ir - 1.0) if near else 0.0
                 tmpj[kf] = j
-                tmpd[kf] = r
+                tmpd[kf] = ir
                 kf += inside & (~near)
             offn[i] = kn
             for q in range(kf):
                 nbr[kn] = tmpj[q]
-                dist[kn] = tmpd[q]
+                inv[kn] = tmpd[q]
                 kn += 1
         else:
             offn[i] = kn
         off[i + 1] = kn
-
-
-@njit(cache=True)
-def _density_bc(pos, vel, kind, awake, off, offn, nbr, dist, re_n, n0, beta, mixed, gamma, mw,
-                dt, n_out, bc, b_all):
-    """Stages 4-6: n*_i = sum w(r_ij) within re_n over awake j (dummies included); the
-    boundary class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga
-    mix with div u* over non-dummy j, fluid velocities only).
-    Returns (n_surface, n_inner, n_fluid_inner)."""
-    n = pos.shape[0]
-    ns = 0
-    ni = 0
-    nfi = 0
-    for i in range(n):
-        s = 0.0
-        dv = 0.0
-        if awake[i]:
-            for q in range(off[i], offn[i]):
-                r = dist[q]
-                w = re_n / r - 1.0
-                s += w
-                if mixed:
-                    j = nbr[q]
-                    if kind[j] != DUMMY and kind[i] != DUMMY:
-                        uix = vel[i, 0] if kind[i] == FLUID else 0.0
-                        uiy = vel[i, 1] if kind[i] == FLUID else 0.0
-                        ujx = vel[j, 0] if kind[j] == FLUID else 0.0
-                        ujy = vel[j, 1] if kind[j] == FLUID else 0.0
-                        dx = pos[j, 0] - pos[i, 0]
-                        dy = pos[j, 1] - pos[i, 1]
-                        dv += ((ujx - uix) * dx + (ujy - uiy) * dy) / (r * r) * w
         n_out[i] = s
-        if awake[i] and (kind[i] == FLUID or kind[i] == WALL):
+        if awake[i] and (ki == FLUID or ki == WALL):
             if s < beta * n0:
                 bc[i] = SURFACE
                 ns += 1
             else:
                 bc[i] = INNER
                 ni += 1
-                if kind[i] == FLUID:
+                if ki == FLUID:
                     nfi += 1
-        elif kind[i] == WALL:
+        elif ki == WALL:
             # an idle wall (out of every loop): n* = 0 < beta n0, a free-surface particle
             # as in `mps.pressure.classify`; it has no neighbours, so it changes nothing
             # but the count
@@ -351,6 +337,19 @@ def _density_bc(pos, vel, kind, awake, off, offn, nbr, dist, re_n, n0, beta, mix
         else:
             bc[i] = NO_EQUATION
         if mixed:
+            dv = 0.0
+            if ki != DUMMY:
+                uix = vel[i, 0] if ki == FLUID else 0.0
+                uiy = vel[i, 1] if ki == FLUID else 0.0
+                for q in range(off[i], offn[i]):
+                    j = nbr[q]
+                    if kind[j] != DUMMY:
+                        ir = inv[q]
+                        ujx = vel[j, 0] if kind[j] == FLUID else 0.0
+                        ujy = vel[j, 1] if kind[j] == FLUID else 0.0
+                        dx = pos[j, 0] - pos[i, 0]
+                        dy = pos[j, 1] - pos[i, 1]
+                        dv += ((ujx - uix) * dx + (ujy - uiy) * dy) * ir * ir * (re_n * ir - 1.0)
             div = DIM / n0 * dv
             b_all[i] = -(1.0 - mw) * div / dt + mw * (s - n0) / (n0 * dt * dt)
         else:
@@ -359,38 +358,19 @@ def _density_bc(pos, vel, kind, awake, off, offn, nbr, dist, re_n, n0, beta, mix
 
 
 @njit(cache=True)
-def _connect(bc, off, nbr, conn, queue):
-    """Stage 8: mark inner particles reachable from a free-surface particle."""
-    n = bc.shape[0]
-    head = 0
-    tail = 0
-    for i in range(n):
-        conn[i] = bc[i] == SURFACE
-        if conn[i]:
-            queue[tail] = i
-            tail += 1
-    while head < tail:
-        i = queue[head]
-        head += 1
-        for q in range(off[i], off[i + 1]):
-            j = nbr[q]
-            if bc[j] == INNER and not conn[j]:
-                conn[j] = True
-                queue[tail] = j
-                tail += 1
-
-
-@njit(cache=True)
-def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add, b_all, p_prev,
-              local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
+def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
+              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
+    with the Dirichlet-connectivity search of stage 8 (``conn`` by row),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
     first in each row, then the upper ones; ``mid[k]`` splits them.
 
     Unscaled: off-diagonal -c_ij = -a w(r_ij) to inner neighbours; diagonal d_i = sum c_ij
     over every non-dummy neighbour + diag_add (compressibility/dt^2), doubled if not
     connected.  Stored: ``vs`` = c_ij / sqrt(d_i d_j), ``sq`` = sqrt(d_i).
-    Also gathers ``b`` and the warm start ``x`` = P_prev.  Returns (m, n_unconnected)."""
+    Also gathers ``b`` and the warm start ``x``: with ``warm`` 2 the extrapolation
+    2 x1 - x2 of the last two solutions, 1 the last one x1, 0 the state's P.
+    Returns (m, n_unconnected)."""
     n = bc.shape[0]
     m = 0
     for i in range(n):
@@ -403,17 +383,20 @@ def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add, b_all, p
     n_unconn = 0
     p = 0
     ptr[0] = 0
+    tail = 0
     for k in range(m):
         i = rows[k]
         d = 0.0
         mid[k] = -1
         nu = 0
+        seed = False
         for q in range(off[i], off[i + 1]):
             j = nbr[q]
             if kind[j] == DUMMY:
                 continue
-            c = a_coef * (re_lap / dist[q] - 1.0)
+            c = a_coef * (re_lap * inv[q] - 1.0)
             d += c
+            seed |= bc[j] == SURFACE
             if bc[j] == INNER:
                 if j < i:
                     col[p] = local[j]
@@ -428,14 +411,36 @@ def _assemble(bc, kind, off, nbr, dist, conn, re_lap, a_coef, diag_add, b_all, p
             col[p] = tj[q]
             vs[p] = tv[q]
             p += 1
-        d += diag_add
-        if not conn[i]:
-            d *= 2.0
-            n_unconn += 1
-        dh[k] = d
+        dh[k] = d + diag_add
+        conn[k] = seed
+        if seed:
+            queue[tail] = k
+            tail += 1
         ptr[k + 1] = p
         b[k] = b_all[i]
-        x[k] = p_prev[i]
+        if warm == 2:
+            x[k] = 2.0 * x1[i] - x2[i]
+        elif warm == 1:
+            x[k] = x1[i]
+        else:
+            x[k] = p_state[i]
+    # stage 8: rows connected to a Dirichlet (free-surface) particle through inner
+    # neighbours; the seeds are the rows with a surface neighbour, the search runs on
+    # the matrix's own graph.  An unconnected row's diagonal is doubled.
+    head = 0
+    while head < tail:
+        k = queue[head]
+        head += 1
+        for q in range(ptr[k], ptr[k + 1]):
+            c = col[q]
+            if not conn[c]:
+                conn[c] = True
+                queue[tail] = c
+                tail += 1
+    for k in range(m):
+        if not conn[k]:
+            dh[k] *= 2.0
+            n_unconn += 1
     # symmetric Gauss-Seidel: the preconditioner's diagonal is A's own (dh = 1 after
     # scaling).  DIC (incomplete-Cholesky diagonal) was measured: 3% fewer iterations for
     # one extra half sweep, no net gain.
@@ -561,77 +566,74 @@ def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s
 
 
 @njit(cache=True)
-def _pressure_out(m, rows, x, n, p):
+def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
+            xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
+    """Stages 9b-11 in one pass: P from the solution (negative values clipped, 0 off the
+    system; the unclipped solution also goes to ``x_hist`` for the next warm start);
+    P-hat_i = min(P_i, P_j) over non-dummy awake j within re_n; grad P by (3) with
+    (P_j - P-hat_i) over non-dummy j within re_n; u = u* - dt/rho grad P,
+    r = r* - dt^2/rho grad P (fluid; ``coef`` = d/(n0 rho)); then fluid outside the
+    domain becomes ghost (P = 0).  Reads r*, u*, writes new arrays.
+    Returns (outflow count, max |u| over fluid that stayed)."""
+    n = pos.shape[0]
     for i in range(n):
         p[i] = 0.0
+        x_hist[i] = 0.0
     for k in range(m):
         v = x[k]
+        x_hist[rows[k]] = v
         p[rows[k]] = v if v > 0.0 else 0.0
-
-
-@njit(cache=True)
-def _min_pressure(p, kind, awake, off, offn, nbr, pm, phat):
-    """Stage 9b: P-hat_i = min(P_i, P_j) over non-dummy awake j within re_n (the first
-    group of each row; ``pm`` is P with +inf for dummies, so the loop has no branch)."""
-    n = p.shape[0]
+    # pm: P with +inf for dummies (they take no part in P-hat), so the min has no branch
     for i in range(n):
         pm[i] = np.inf if kind[i] == DUMMY else p[i]
-    for i in range(n):
-        if not awake[i] or kind[i] == DUMMY:
-            phat[i] = 0.0
-            continue
-        mn = p[i]
-        for q in range(off[i], offn[i]):
-            mn = min(mn, pm[nbr[q]])
-        phat[i] = mn
-
-
-@njit(cache=True)
-def _correct(pos, vel, p, phat, kind, off, offn, nbr, dist, re_n, coef, dt, nd, pos_out,
-             vel_out):
-    """Stage 10: grad P by (3) with (P_j - P-hat_i) over non-dummy j within re_n;
-    u = u* - dt/rho grad P, r = r* - dt^2/rho grad P (fluid).  ``coef`` = d/(n0 rho).
-    Reads r*, u* and writes the new values to separate arrays.  ``nd`` is 1 for
-    non-dummy particles and 0 for dummies (a multiplied mask instead of a branch)."""
-    n = p.shape[0]
-    for i in range(n):
-        nd[i] = 0.0 if kind[i] == DUMMY else 1.0
-    for i in range(n):
-        gx = 0.0
-        gy = 0.0
-        if kind[i] == FLUID:
-            x = pos[i, 0]
-            y = pos[i, 1]
-            ph = phat[i]
-            for q in range(off[i], offn[i]):
-                r = dist[q]
-                j = nbr[q]
-                w = re_n / r - 1.0
-                f = nd[j] * ((p[j] - ph) / (r * r) * w)
-                gx += f * (pos[j, 0] - x)
-                gy += f * (pos[j, 1] - y)
-        vel_out[i, 0] = vel[i, 0] - dt * coef * gx
-        vel_out[i, 1] = vel[i, 1] - dt * coef * gy
-        pos_out[i, 0] = pos[i, 0] - dt * dt * coef * gx
-        pos_out[i, 1] = pos[i, 1] - dt * dt * coef * gy
-
-
-@njit(cache=True)
-def _outflow(pos, vel, p, kind, xmin, xmax, ymin, ymax):
-    """Stage 11: fluid outside the domain becomes ghost; returns (count, max |u|)."""
     out = 0
     umax2 = 0.0
-    for i in range(pos.shape[0]):
+    for i in range(n):
+        ki = kind[i]
+        if not awake[i] or ki == DUMMY:
+            phat[i] = 0.0
+        else:
+            mn = p[i]
+            for q in range(off[i], offn[i]):
+                mn = min(mn, pm[nbr[q]])
+            phat[i] = mn
+        if ki != FLUID:
+            vel_out[i, 0] = vel[i, 0]
+            vel_out[i, 1] = vel[i, 1]
+            pos_out[i, 0] = pos[i, 0]
+            pos_out[i, 1] = pos[i, 1]
+            continue
+        gx = 0.0
+        gy = 0.0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ph = phat[i]
+        for q in range(off[i], offn[i]):
+            j = nbr[q]
+            ir = inv[q]
+            f = ((p[j] - ph) * ir * ir * (re_n * ir - 1.0)) if kind[j] != DUMMY else 0.0
+            gx += f * (pos[j, 0] - xi)
+            gy += f * (pos[j, 1] - yi)
+        ux = vel[i, 0] - dt * coef * gx
+        uy = vel[i, 1] - dt * coef * gy
+        px = pos[i, 0] - dt * dt * coef * gx
+        py = pos[i, 1] - dt * dt * coef * gy
+        vel_out[i, 0] = ux
+        vel_out[i, 1] = uy
+        pos_out[i, 0] = px
+        pos_out[i, 1] = py
+    # stage 11 after every gradient is taken (they read P of the particles leaving)
+    for i in range(n):
         if kind[i] != FLUID:
             continue
-        x = pos[i, 0]
-        y = pos[i, 1]
-        if x < xmin or x > xmax or y < ymin or y > ymax:
+        px = pos_out[i, 0]
+        py = pos_out[i, 1]
+        if px < xmin or px > xmax or py < ymin or py > ymax:
             kind[i] = GHOST
             p[i] = 0.0
             out += 1
             continue
-        u2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1]
+        u2 = vel_out[i, 0] * vel_out[i, 0] + vel_out[i, 1] * vel_out[i, 1]
         if u2 > umax2:
             umax2 = u2
     return out, np.sqrt(umax2)
@@ -669,7 +671,7 @@ class NumbaBackend:
         self.work = [f() for _ in range(6)]
         self.off = np.empty(n + 1, np.int64)
         self.offn = np.empty(n, np.int64)
-        self.pm, self.nd = f(), f()
+        self.pm = f()
         self.tmpj = np.empty(4096, np.int64)
         self.tmpd = np.empty(4096)
         self._cap = -1
@@ -700,7 +702,7 @@ class NumbaBackend:
             if cap > self._cap:
                 self._cap = int(cap * 1.25) + 16
                 self.nbr = np.empty(self._cap, np.int64)
-                self.dist = np.empty(self._cap)
+                self.inv = np.empty(self._cap)
                 self.col = np.empty(self._cap, np.int64)
                 self.vs = np.empty(self._cap)
         return self._coff, self._cand
@@ -729,26 +731,21 @@ class NumbaBackend:
                    dt, pos2, vel2)
         # 4-10 at r**
         coff, cand = self._list_for(pos2, kind, awake)
-        off, offn, nbr, dist = self.off, self.offn, self.nbr, self.dist
-        _filter(pos2, awake, coff, cand, P.re_lap, P.re_n, off, offn, nbr, dist, self.tmpj,
-                self.tmpd)
+        off, offn, nbr, inv = self.off, self.offn, self.nbr, self.inv
         mixed = P.source == "mixed"
-        n_surface, n_inner, n_fluid_inner = _density_bc(
-            pos2, vel2, kind, awake, off, offn, nbr, dist, P.re_n, C.n0_n, P.beta, mixed, P.gamma,
-            P.mixed_weight, dt, self.n_star, self.bc, self.b_all)
-        _connect(self.bc, off, nbr, self.conn, self.queue)
+        n_surface, n_inner, n_fluid_inner = _neighbours_density(
+            pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta, mixed,
+            P.gamma, P.mixed_weight, dt, off, offn, nbr, inv, self.tmpj, self.tmpd,
+            self.n_star, self.bc, self.b_all)
         a_coef = 2 * DIM / (C.n0_lap * C.lambda0) / P.rho
         own = self._last_p is not None and state.p is self._last_p
         if not own:
             self._hist = 0
-        if self.warm == 2 and self._hist >= 2:
-            p_prev = 2.0 * self._x1 - self._x2
-        elif self.warm >= 1 and self._hist >= 1:
-            p_prev = self._x1.copy()
-        else:
-            p_prev = np.ascontiguousarray(state.p, dtype=float)
-        m, n_unconn = _assemble(self.bc, kind, off, nbr, dist, self.conn, P.re_lap, a_coef,
-                                P.compressibility / (dt * dt), self.b_all, p_prev,
+        warm = min(self.warm, self._hist)       # 2: 2 x^k - x^(k-1); 1: x^k; 0: state's P
+        m, n_unconn = _assemble(self.bc, kind, off, nbr, inv, self.conn, self.queue,
+                                P.re_lap, a_coef,
+                                P.compressibility / (dt * dt), self.b_all, warm, self._x1,
+                                self._x2, np.ascontiguousarray(state.p, dtype=float),
                                 self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
                                 self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd)
         w = self.work
@@ -762,18 +759,13 @@ class NumbaBackend:
                 f"{iters} iterations (cg_tol={P.cg_tol:g}, cg_maxiter={P.cg_maxiter}); "
                 f"raise cg_maxiter or check the scene", iterations=iters, residual=res)
         p = np.empty(n)
-        _pressure_out(m, self.rows, self.x, n, p)
-        self._x1, self._x2 = self._x2, self._x1
-        self._x1[:] = 0.0
-        self._x1[self.rows[:m]] = self.x[:m]
-        self._hist += 1
-        phat = self.phat
-        _min_pressure(p, kind, awake, off, offn, nbr, self.pm, phat)
         pos3, vel3 = np.empty((n, 2)), np.empty((n, 2))
-        _correct(pos2, vel2, p, phat, kind, off, offn, nbr, dist, P.re_n, DIM / (C.n0_n * P.rho),
-                 dt, self.nd, pos3, vel3)
+        self._x1, self._x2 = self._x2, self._x1          # x2 is now the older solution
         xmin, xmax, ymin, ymax = self.domain
-        n_out, umax = _outflow(pos3, vel3, p, kind, xmin, xmax, ymin, ymax)
+        n_out, umax = _finish(m, self.rows, self.x, pos2, vel2, kind, awake, off, offn, nbr,
+                              inv, P.re_n, DIM / (C.n0_n * P.rho), dt, xmin, xmax, ymin,
+                              ymax, p, self._x1, self.pm, self.phat, pos3, vel3)
+        self._hist += 1
         self._last_p = p
         return State(pos3, vel3, p, kind), StepInfo(
             int(iters), float(res), umax * dt / P.l0, int(n_surface), int(m),
