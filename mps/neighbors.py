@@ -26,11 +26,12 @@ class Pairs(NamedTuple):
 
     def within(self, radius: float) -> "Pairs":
         """The subset of pairs closer than ``radius`` (strictly)."""
-        keep = self.r < radius
-        return Pairs(*(a[keep] for a in self))
+        keep = np.flatnonzero(self.r < radius)    # take() is faster than a[bool_mask]
+        return Pairs(*(a.take(keep) for a in self))
 
     def where(self, mask: np.ndarray) -> "Pairs":
-        return Pairs(*(a[mask] for a in self))
+        keep = np.flatnonzero(mask)
+        return Pairs(*(a.take(keep) for a in self))
 
 
 def _empty_pairs():
@@ -39,56 +40,76 @@ def _empty_pairs():
     return Pairs(z, z.copy(), f, f.copy(), f.copy())
 
 
+def _distances(x, y, i, j):
+    """dx, dy of r_j - r_i and r = sqrt(dx^2 + dy^2), the one formula every search uses.
+
+    ``x``, ``y`` are the coordinates as contiguous 1-d arrays (gathers from them are
+    several times faster than from the columns of an (N, 2) array).
+    """
+    dx = x.take(j)
+    dx -= x.take(i)
+    dy = y.take(j)
+    dy -= y.take(i)
+    return dx, dy, np.sqrt(dx * dx + dy * dy)
+
+
+def _columns(pos):
+    return np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
+
+
+def _sorted_pairs(pos, gi, gj):
+    """Pairs (gi, gj) sorted by i, then j, with their dx, dy, r taken from ``pos``."""
+    n = len(pos)
+    key = gi * n
+    key += gj
+    key.sort()                          # one sort of an int64 key: much faster than lexsort
+    gi = key // n
+    key -= gi * n
+    return Pairs(gi, key, *_distances(*_columns(pos), gi, key))
+
+
 def neighbor_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
     """All ordered pairs (i, j), i != j, with |r_j - r_i| < radius, by a cell-linked list.
 
     ``pos`` is an (N, 2) array [m]; ``active`` an optional boolean mask of the particles that
     take part (ghosts, idle walls are left out).  Indices refer to rows of ``pos``.
+
+    How: particles are sorted by cell (cells of side ``radius``, numbered column by
+    column, with a ring of empty cells around); the three cells (cx + ox, cy - 1..cy + 1)
+    of a column are then one contiguous run of the sorted order.  Each unordered pair is
+    checked once: from a particle, the rest of its own cell and the cell above, and the
+    three cells of the next column.  The pairs found are mirrored and sorted.
     """
     pos = np.asarray(pos, dtype=float)
-    n = len(pos)
-    idx = np.arange(n) if active is None else np.flatnonzero(active)
-    if len(idx) < 2:
+    idx = np.arange(len(pos)) if active is None else np.flatnonzero(active)
+    m = len(idx)
+    if m < 2:
         return _empty_pairs()
     p = pos[idx]
     origin = p.min(axis=0)
-    cell = np.floor((p - origin) / radius).astype(np.int64)
-    ncx = int(cell[:, 0].max()) + 1
-    ncy = int(cell[:, 1].max()) + 1
+    cell = np.floor((p - origin) / radius).astype(np.int64) + 1
+    ncy = int(cell[:, 1].max()) + 2
+    ncell = (int(cell[:, 0].max()) + 2) * ncy
     cid = cell[:, 0] * ncy + cell[:, 1]
     order = np.argsort(cid, kind="stable")
-    sorted_cid = cid[order]
-    ncell = ncx * ncy
-    start = np.searchsorted(sorted_cid, np.arange(ncell), side="left")
-    end = np.searchsorted(sorted_cid, np.arange(ncell), side="right")
-
-    ii_parts, jj_parts = [], []
-    local = np.arange(len(idx))
-    for ox in (-1, 0, 1):
-        for oy in (-1, 0, 1):
-            cx = cell[:, 0] + ox
-            cy = cell[:, 1] + oy
-            ok = (cx >= 0) & (cx < ncx) & (cy >= 0) & (cy < ncy)
-            nb = np.where(ok, cx * ncy + cy, 0)
-            s = np.where(ok, start[nb], 0)
-            cnt = np.where(ok, end[nb] - start[nb], 0)
-            total = int(cnt.sum())
-            if total == 0:
-                continue
-            ii = np.repeat(local, cnt)
-            first = np.repeat(np.cumsum(cnt) - cnt, cnt)
-            jj = order[np.repeat(s, cnt) + (np.arange(total) - first)]
-            ii_parts.append(ii)
-            jj_parts.append(jj)
-    ii = np.concatenate(ii_parts)
-    jj = np.concatenate(jj_parts)
-    d = p[jj] - p[ii]
-    r = np.hypot(d[:, 0], d[:, 1])
-    keep = (r < radius) & (ii != jj)
-    gi, gj = idx[ii[keep]], idx[jj[keep]]
-    srt = np.lexsort((gj, gi))
-    d = d[keep][srt]
-    return Pairs(gi[srt], gj[srt], d[:, 0].copy(), d[:, 1].copy(), r[keep][srt])
+    sc = cid[order]
+    first = np.zeros(ncell + 1, dtype=np.int64)
+    np.cumsum(np.bincount(sc, minlength=ncell), out=first[1:])
+    ps = p[order]
+    a = np.arange(m)
+    # the segments [lo, hi) of the sorted order each particle a is checked against
+    lo = np.concatenate([a + 1, first[sc + ncy - 1]])
+    hi = np.concatenate([first[sc + 2], first[sc + ncy + 2]])
+    cnt = hi - lo
+    total = int(cnt.sum())
+    owner = np.concatenate([a, a])
+    ii = np.repeat(owner, cnt)
+    jj = np.arange(total) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)
+    _, _, r = _distances(*_columns(ps), ii, jj)
+    keep = np.flatnonzero(r < radius)
+    gi = idx[order[ii[keep]]]
+    gj = idx[order[jj[keep]]]
+    return _sorted_pairs(pos, np.concatenate([gi, gj]), np.concatenate([gj, gi]))
 
 
 def brute_force_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
@@ -101,3 +122,85 @@ def brute_force_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None 
     r = np.hypot(d[..., 0], d[..., 1])
     a, b = np.nonzero((r < radius) & ~np.eye(len(idx), dtype=bool))
     return Pairs(idx[a], idx[b], d[a, b, 0], d[a, b, 1], r[a, b])
+
+
+class NeighborCache:
+    """`neighbor_pairs` for a sequence of nearby positions, with a Verlet candidate list.
+
+    ``cache.pairs(pos, radius, active)`` returns exactly what ``neighbor_pairs(pos, radius,
+    active)`` returns (the same pairs in the same order, the same dx, dy, r to the bit),
+    but mostly without a cell search: the cache keeps
+
+    - a candidate list: every pair within R = radius + ``skin`` at reference positions.
+      While no particle has moved more than d from there, with radius + 2 d <= R, every
+      pair now within radius is in the list (each end moved at most d), so the pairs are
+      the candidates filtered by their present distance.  When that fails, or a particle
+      not in the list's active set joins, the list is rebuilt by a cell search;
+    - the last answer: a later query at a smaller radius (the collision check after the
+      predictor) is filtered from it in the same way when the particles moved little.
+
+    ``skin`` [m] trades rebuilds against a longer list to filter.  The cache copies the
+    positions it refers to, so the caller may change its arrays in place.
+    """
+
+    def __init__(self, skin: float):
+        self.skin = float(skin)
+        self.radius = 0.0
+        self.rebuilds = 0
+        self._cand = None       # (x, y, active, R, i, j) at the list's reference positions
+        self._last = None       # (x, y, active, radius, Pairs) of the last answer
+
+    @staticmethod
+    def _reach(ref, x, y, active, radius):
+        """How far apart a pair may have been in the reference positions ``ref`` and be
+        within ``radius`` now (radius + twice the largest displacement of an active
+        particle), or None when a particle now active was not active in ``ref``."""
+        rx, ry, ract = ref[0], ref[1], ref[2]
+        if len(rx) != len(x) or np.any(active & ~ract):
+            return None
+        ddx = x - rx
+        ddy = y - ry
+        d2 = ddx * ddx
+        d2 += ddy * ddy
+        d = float(np.sqrt(np.max(d2, where=active, initial=0.0)))
+        # a margin far above round-off in the distances keeps the test conservative
+        return radius + 2.0 * d * (1.0 + 1e-9) + 1e-12 * radius
+
+    @staticmethod
+    def _filter(x, y, active, same_active, ref_pairs, reach, radius):
+        """The pairs within ``radius`` now, from pairs that were within ``reach`` before."""
+        i, j = ref_pairs.i, ref_pairs.j
+        pre = np.flatnonzero(ref_pairs.r < reach)
+        if len(pre) < len(i):
+            i, j = i.take(pre), j.take(pre)
+        dx, dy, r = _distances(x, y, i, j)
+        ok = r < radius
+        if not same_active:
+            ok &= active.take(i) & active.take(j)
+        k = np.flatnonzero(ok)
+        return Pairs(i.take(k), j.take(k), dx.take(k), dy.take(k), r.take(k))
+
+    def pairs(self, pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
+        pos = np.asarray(pos, dtype=float)
+        x, y = _columns(pos)
+        active = np.ones(len(pos), dtype=bool) if active is None else np.asarray(active, bool)
+        self.radius = max(self.radius, radius)
+        for ref in (self._last, self._cand):
+            if ref is None or radius > ref[3]:
+                continue
+            reach = self._reach(ref, x, y, active, radius)
+            if reach is not None and reach <= ref[3]:
+                break
+        else:
+            R = self.radius + self.skin
+            ref = self._cand = (x.copy(), y.copy(), active.copy(), R,
+                                neighbor_pairs(pos, R, active))
+            self.rebuilds += 1
+            reach = np.inf
+        if len(ref[4].i) == 0:
+            out = _empty_pairs()
+        else:
+            out = self._filter(x, y, active, np.array_equal(active, ref[2]), ref[4], reach,
+                               radius)
+        self._last = (x.copy(), y.copy(), active.copy(), radius, out)
+        return out

@@ -21,7 +21,7 @@ import numpy as np
 from . import operators as ops
 from . import pressure as ppe
 from .kernel import reference_density, reference_lambda
-from .neighbors import neighbor_pairs
+from .neighbors import neighbor_pairs, NeighborCache
 from .scene import FLUID, WALL, DUMMY, GHOST
 
 
@@ -193,24 +193,33 @@ class NumpyBackend:
     """The reference path: `step` on whole arrays, one call per step."""
     name = "numpy"
 
+    #: Verlet skin of the neighbour cache, in l0 (a rebuild when a particle moved skin/2)
+    skin = 1.0
+
     def __init__(self, scene, params, consts, solver="cg", stages=None):
         self.params, self.consts = params, consts
         self.gravity = np.asarray(scene.gravity_dir, dtype=float) * params.g
         self.domain, self.solver, self.stages = scene.domain, solver, stages
+        self.neighbors = NeighborCache(self.skin * params.l0)
 
     def step(self, state, dt):
         return step(state, self.params, self.consts, self.gravity, self.domain, dt,
-                    self.solver, self.stages)
+                    self.solver, self.stages, search=self.neighbors.pairs)
 
 
 def step(state: State, params, consts: Constants, gravity, domain, dt: float,
-         solver: str = "cg", stages=None):
+         solver: str = "cg", stages=None, search=None):
     """Advance ``state`` by one step ``dt``; returns (new State, StepInfo).
 
     ``gravity`` is the acceleration vector [m/s^2] (the scene's direction times g).
     ``stages`` may replace stage functions by name (``predict``, ``collision``,
     ``pressure_step``, ``correct``, ...) — the lessons plug students' code in here.
+    ``search(pos, radius, active)`` finds the neighbour pairs; it defaults to
+    `neighbor_pairs`, and `NumpyBackend` passes a `NeighborCache` (the same pairs, found
+    mostly by filtering a Verlet list kept from step to step).
     """
+    if search is None:
+        search = neighbor_pairs
     S = dict(viscosity_and_gravity=viscosity_and_gravity, predict=predict,
              collision=collision, number_density=ops.number_density,
              pressure_step=pressure_step, correct=correct)
@@ -223,15 +232,15 @@ def step(state: State, params, consts: Constants, gravity, domain, dt: float,
     n = len(kind)
     active = active_mask(kind, state.pos, params)
     # 1-2: viscosity + gravity at r^k, then the provisional u*, r*
-    pairs = neighbor_pairs(state.pos, params.re_lap, active)
+    pairs = search(state.pos, params.re_lap, active)
     acc = S["viscosity_and_gravity"](pairs, state.vel, kind, params.nu, gravity,
                                      params.re_lap, consts.n0_lap, consts.lambda0)
     pos, vel = S["predict"](state.pos, state.vel, acc, kind, dt)
     # 3: collisions at r*
-    pairs_col = neighbor_pairs(pos, params.collision_distance, active)
+    pairs_col = search(pos, params.collision_distance, active)
     pos, vel = S["collision"](pairs_col, pos, vel, kind, params.restitution, dt)
     # 4: number density n* at r* (walls and dummies included)
-    pairs = neighbor_pairs(pos, params.re_lap, active)
+    pairs = search(pos, params.re_lap, active)
     n_star = S["number_density"](pairs.within(params.re_n), params.re_n, n)
     # 5-9: pressure; its pairs leave dummies out
     takes = active & (kind != DUMMY)
