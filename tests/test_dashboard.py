@@ -37,8 +37,9 @@ T_SHORT = 1.5
 
 @pytest.fixture(scope="module")
 def engine_run():
-    """The engine's own result for the class scene, pond on, 10 degrees, t_end 1.5 s."""
-    return run(class_scene(10.0, True), T_SHORT, backend=dash_mod.default_backend(),
+    """The engine's own result for what the dashboard runs by default: the class scene,
+    pond on, 10 degrees, at the dashboard's default dt (the paper's 0.001 s), t_end 1.5 s."""
+    return run(dash_mod.RunSpec().scene(), T_SHORT, backend=dash_mod.default_backend(),
                snapshot_interval=dash_mod.SNAPSHOT_INTERVAL)
 
 

@@ -103,24 +103,38 @@ def test_cli_weir_writes_everything(tmp_path):
 
 
 def test_class_scene_keeps_the_weir_hydrograph_of_the_full_scene():
-    """The class scene (l0 = 0.04, computed only to x = 7.0 m, idle walls, adaptive dt)
-    against the full 10 m scene at the same l0, both 3 s.
+    """The class scene (l0 = 0.04, computed only to x = 7.0 m, idle walls, adaptive dt
+    under 0.002 s) against the full 10 m scene at the same l0, both 3 s: (a) the full
+    scene with the same time-step rule, which isolates the domain cut and the idle walls;
+    (b) the full scene at the paper's fixed dt = 0.001 s, which adds the time step.
 
     Tolerances come from the full scene's own chaotic spread, measured by perturbing
-    nothing but the solver tolerance (cg_tol 1e-6 ... 1e-10, five runs): its 6.02 m
-    hydrograph moved by 6.4-7.2% RMS (of its peak), its peak by up to 16%, the volume
-    over the weir in 3 s by up to 6%.  The bounds below are 1.5 times that spread (the
-    class scene itself measured 5.7%, 0.0% and 3.3%); a switch that changed the physics
+    nothing but the solver tolerance (cg_tol 1e-6 ... 1e-10, five runs): at fixed
+    dt = 0.001 s its 6.02 m hydrograph moved by 6.4-7.2% RMS (of its peak), its peak by up
+    to 16%, the volume over the weir in 3 s by up to 6%; with the adaptive step under
+    0.002 s by 5.3-6.1%, 9% and 2%.  The bounds below are 1.5 times the larger spread
+    (measured 2026-12-15: (a) 7.2%, 3.0%, 3.7%; (b) 8.6%, 0.0%, 3.9% for the full scene
+    with the class step rule against the fixed step); a switch that changed the physics
     at the weir (say, a domain cut upstream of the nappe) fails them.
     """
-    full = run(weir_surge(l0=0.04), 3.0, backend="numba")
+    def compare(a, b):
+        qa, qb = a.extra["q_count_smooth"][1], b.extra["q_count_smooth"][1]
+        rms = float(np.sqrt(np.mean((qa - qb) ** 2)) / qb.max())
+        peak = abs(qa.max() / qb.max() - 1)
+        vol = abs(a.extra["q_crossings"][1].sum() / b.extra["q_crossings"][1].sum() - 1)
+        return rms, peak, vol
+
     cls = run(class_scene(), 3.0, backend="numba")
-    qf, qc = full.extra["q_count_smooth"][1], cls.extra["q_count_smooth"][1]
-    rms = float(np.sqrt(np.mean((qc - qf) ** 2)) / qf.max())
-    peak = abs(qc.max() / qf.max() - 1)
-    vol = abs(cls.extra["q_crossings"][1].sum() / full.extra["q_crossings"][1].sum() - 1)
-    print(f"class vs full at l0=0.04: RMS {100 * rms:.1f}% of peak, peak {100 * peak:.1f}%, "
-          f"volume {100 * vol:.1f}%; wall {cls.meta['wall_seconds']:.1f} s vs "
-          f"{full.meta['wall_seconds']:.1f} s")
-    assert rms <= 0.11 and peak <= 0.24 and vol <= 0.09
-    assert cls.meta["n_particles"]["wall"] < full.meta["n_particles"]["wall"]
+    same_rule = run(weir_surge(l0=0.04, adaptive_dt=True, dt=0.002), 3.0, backend="numba")
+    paper_dt = run(weir_surge(l0=0.04), 3.0, backend="numba")
+    for label, (a, b) in (("class vs full, same step rule", (cls, same_rule)),
+                          ("full, class step rule vs fixed 0.001 s", (same_rule, paper_dt)),
+                          ("class vs full at fixed 0.001 s", (cls, paper_dt))):
+        rms, peak, vol = compare(a, b)
+        print(f"{label}: RMS {100 * rms:.1f}% of peak, peak {100 * peak:.1f}%, "
+              f"volume {100 * vol:.1f}%")
+        assert rms <= 0.11 and peak <= 0.24 and vol <= 0.09, label
+    print(f"wall: class {cls.meta['wall_seconds']:.1f} s ({cls.meta['steps']} steps), full "
+          f"{paper_dt.meta['wall_seconds']:.1f} s ({paper_dt.meta['steps']} steps)")
+    assert cls.meta["steps"] < 0.6 * paper_dt.meta["steps"]
+    assert cls.meta["n_particles"]["wall"] < paper_dt.meta["n_particles"]["wall"]

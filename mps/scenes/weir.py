@@ -46,11 +46,14 @@ PAPER_BLOCK = ((0.5, 0.4), (1.5, 0.2))
 
 #: The class scene: the reduced resolution the lessons and the dashboard run: l0 = 0.04 m,
 #: computed only to x = 7.0 m (water past it leaves), idle walls asleep, the adaptive time
-#: step (Courant 0.2 under dt = 0.001 s; at this l0 it only acts on steep, fast cases).
+#: step: Courant 0.2 under dt = 0.002 s, the paper's 0.001 s at l0 = 0.02 m scaled with l0
+#: (the same distance in particle sizes per step); 1,600 steps for 3 s instead of 3,000.
 #: Its 6.02 m hydrograph stays within the full scene's own chaotic spread at the same l0
 #: (RMS <= 11% of the peak, peak <= 24%, volume over the weir <= 9%, 1.5 times the full
-#: scene's spread under solver-tolerance perturbations: tests/test_weir.py).
-CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True)
+#: scene's spread under solver-tolerance perturbations), against the full scene with the
+#: same step rule and against the full scene at the paper's fixed 0.001 s
+#: (tests/test_weir.py).
+CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True, dt=0.002)
 
 
 def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
