@@ -125,12 +125,53 @@ def assemble(pairs_lap, bc, b, n0_lap, lambda0, re_lap, rho, dt, compressibility
                      np.asarray(b, dtype=float)[rows], int(unconnected.sum()))
 
 
-def solve_cg(system: PPESystem, x0: np.ndarray | None, tol: float, maxiter: int):
-    """Solve A x = b by conjugate gradients with a Jacobi (diagonal) preconditioner.
+def _row_operator(system: PPESystem):
+    """y = A x for the CG loop: the same product as `PPESystem.matvec`, faster.
 
-    Starts from ``x0`` (the previous step's pressure: a warm start), stops when
-    |b - A x| <= tol |b|.  Returns (x, iterations, relative residual).  Raises
-    ``PressureSolveError`` when ``maxiter`` iterations do not reach ``tol``.
+    The off-diagonal entries are put in row order once (`assemble` already gives them so)
+    and each row's sum is one `np.add.reduceat` segment, into preallocated buffers; it
+    differs from ``matvec`` only in the order of additions (round-off).
+    """
+    m = len(system.rows)
+    k, l, coef = system.k, system.l, np.asarray(system.coef, dtype=float)
+    if len(k) > 1 and np.any(k[1:] < k[:-1]):
+        o = np.argsort(k, kind="stable")
+        k, l, coef = k[o], l[o], coef[o]
+    diag = np.asarray(system.diag, dtype=float)
+    if len(k) == 0:
+        return lambda x, out: np.multiply(diag, x, out=out)
+    count = np.bincount(k, minlength=m)
+    nonempty = np.flatnonzero(count)
+    starts = (np.cumsum(count) - count)[nonempty]
+    every_row = len(nonempty) == m
+    buf = np.empty(len(k))
+    acc = np.empty(len(nonempty))
+
+    def apply(x, out):
+        np.take(x, l, out=buf)
+        np.multiply(buf, coef, out=buf)
+        if every_row:
+            np.add.reduceat(buf, starts, out=out)
+        else:
+            np.add.reduceat(buf, starts, out=acc)
+            out[:] = 0.0
+            out[nonempty] = acc
+        np.subtract(diag * x, out, out=out)     # A x = diag x - C x
+        return out
+    return apply
+
+
+def solve_cg(system: PPESystem, x0: np.ndarray | None, tol: float, maxiter: int,
+             precond=None):
+    """Solve A x = b by preconditioned conjugate gradients.
+
+    The preconditioner is Jacobi (diagonal: z = r / diag) unless ``precond`` gives
+    another: a function r -> z = M^-1 r with M symmetric positive definite and fixed for
+    the solve (e.g. `CoarseCorrection.operator`); it changes the path to the solution and
+    the number of iterations, not the solution (the same stopping test).  Starts from
+    ``x0`` (the previous step's pressure: a warm start), stops when |b - A x| <= tol |b|.
+    Returns (x, iterations, relative residual).  Raises ``PressureSolveError`` when
+    ``maxiter`` iterations do not reach ``tol``.
     """
     b = system.b
     m = len(b)
@@ -139,9 +180,17 @@ def solve_cg(system: PPESystem, x0: np.ndarray | None, tol: float, maxiter: int)
     bnorm = float(np.sqrt(b @ b))
     if bnorm == 0.0:
         return np.zeros(m), 0, 0.0
+    matvec = _row_operator(system)
+    if precond is None:
+        inv_diag = 1.0 / np.asarray(system.diag, dtype=float)
+
+        def precond(r):
+            return r * inv_diag
     x = np.zeros(m) if x0 is None else np.array(x0, dtype=float)
-    r = b - system.matvec(x)
-    z = r / system.diag
+    ap = np.empty(m)
+    step = np.empty(m)
+    r = b - matvec(x, ap)
+    z = precond(r)
     p = z.copy()
     rz = r @ z
     for it in range(maxiter + 1):
@@ -150,18 +199,94 @@ def solve_cg(system: PPESystem, x0: np.ndarray | None, tol: float, maxiter: int)
             return x, it, res
         if it == maxiter:
             break
-        ap = system.matvec(p)
+        matvec(p, ap)
         alpha = rz / (p @ ap)
-        x += alpha * p
-        r -= alpha * ap
-        z = r / system.diag
+        x += np.multiply(alpha, p, out=step)
+        r -= np.multiply(alpha, ap, out=step)
+        z = precond(r)
         rz_new = r @ z
-        p = z + (rz_new / rz) * p
+        p *= rz_new / rz
+        p += z
         rz = rz_new
     raise PressureSolveError(
         f"pressure solve did not converge: relative residual {res:.3e} after {maxiter} "
         f"iterations (cg_tol={tol:g}, cg_maxiter={maxiter}); raise cg_maxiter or check "
         f"the scene", iterations=maxiter, residual=res)
+
+
+class CoarseCorrection:
+    """A two-level preconditioner for `solve_cg`:  M^-1 r = D^-1 r + Z E^-1 Z^T r.
+
+    D is the diagonal of A (Jacobi, the fine level).  Z is piecewise constant on
+    aggregates: the unknowns binned by position into square cells of side ``cell`` [m]
+    (Z_ka = 1 when row k lies in cell a).  E = Z^T A Z is the coarse (Galerkin) matrix,
+    small and dense, inverted with numpy.linalg.  Jacobi alone removes the particle-scale
+    part of the error quickly but the smooth part (over the depth of the water) slowly;
+    the coarse correction takes that part, so CG needs several times fewer iterations.
+
+    M is symmetric positive definite for any aggregates and any symmetric positive
+    definite E^-1, so CG reaches the same solution to the same tolerance.  That is why
+    E^-1 may be kept for ``refresh`` steps (the particles move a fraction of l0 per step,
+    so the old coarse matrix stays a good one, and the inversion is the costly part):
+    in between, rows are matched to the kept cells by their cell, and rows in a cell not
+    kept get the Jacobi part only.  One object serves one run (`NumpyBackend` holds it).
+    """
+
+    def __init__(self, cell: float, refresh: int = 10):
+        self.cell = float(cell)
+        self.refresh = int(refresh)
+        self.inversions = 0
+        self._cells = None          # sorted cell keys of the kept E^-1
+        self._einv = None
+        self._age = 0
+
+    def _keys(self, pos):
+        c = np.floor(np.asarray(pos, dtype=float) / self.cell).astype(np.int64)
+        return c[:, 0] * (1 << 32) + c[:, 1]
+
+    def operator(self, system: PPESystem, pos_rows: np.ndarray):
+        """The function r -> M^-1 r for ``system``; ``pos_rows`` are the positions [m] of
+        its unknowns (the particles ``system.rows``), shape (m, 2)."""
+        inv_diag = 1.0 / np.asarray(system.diag, dtype=float)
+        m = len(inv_diag)
+        key = self._keys(pos_rows) if m else np.zeros(0, dtype=np.int64)
+        if self._einv is None or self._age >= self.refresh:
+            self._build(system, key)
+        self._age += 1
+        cells, einv = self._cells, self._einv
+        if einv is None:
+            return lambda r: r * inv_diag
+        nc = len(cells)
+        loc = np.minimum(np.searchsorted(cells, key), nc - 1)
+        agg = np.where(cells[loc] == key, loc, nc)   # nc: a cell not kept, no correction
+        coarse = np.zeros(nc + 1)
+
+        def apply(r):
+            coarse[:nc] = einv @ np.bincount(agg, weights=r, minlength=nc + 1)[:nc]
+            z = r * inv_diag
+            z += coarse.take(agg)
+            return z
+        return apply
+
+    def _build(self, system, key):
+        self._age = 0
+        self._cells = self._einv = None
+        if len(key) == 0:
+            return
+        cells, agg = np.unique(key, return_inverse=True)
+        agg = agg.ravel()
+        nc = len(cells)
+        e = np.bincount(agg * (nc + 1), weights=system.diag, minlength=nc * nc)
+        e -= np.bincount(agg[system.k] * nc + agg[system.l], weights=system.coef,
+                         minlength=nc * nc)
+        try:
+            einv = np.linalg.inv(e.reshape(nc, nc))
+        except np.linalg.LinAlgError:
+            return                  # leave Jacobi alone; CG is still correct
+        if not np.all(np.isfinite(einv)):
+            return
+        self._cells, self._einv = cells, 0.5 * (einv + einv.T)
+        self.inversions += 1
 
 
 def solve_dense(system: PPESystem) -> np.ndarray:

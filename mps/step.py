@@ -107,10 +107,13 @@ def collision(pairs_col, pos, vel, kind, restitution, dt):
 
 
 def pressure_step(pairs_lap, n_star, kind, vel_star, p_prev, params, consts, dt,
-                  solver="cg"):
+                  solver="cg", precond=None):
     """Steps 5-9: Eq. (8) for the pressure at k+1, then P >= 0 and P-hat.
 
     ``pairs_lap`` holds every pair of non-dummy, non-ghost particles within re_lap.
+    ``precond``, when given, is a function system -> (r -> M^-1 r) that supplies the CG
+    preconditioner (`NumpyBackend` passes a `mps.pressure.CoarseCorrection`); by default
+    CG uses Jacobi.  Either way the pressure is the solution to cg_tol.
     Returns (P, P-hat, bc, StepInfo-like dict).
     """
     bc = ppe.classify(kind, n_star, consts.n0_n, params.beta)
@@ -128,7 +131,8 @@ def pressure_step(pairs_lap, n_star, kind, vel_star, p_prev, params, consts, dt,
         x, iters, res = ppe.solve_dense(system), 0, 0.0
     else:
         x, iters, res = ppe.solve_cg(system, p_prev[system.rows], params.cg_tol,
-                                     params.cg_maxiter)
+                                     params.cg_maxiter,
+                                     None if precond is None else precond(system))
     p = np.zeros(len(kind))
     p[system.rows] = x
     p = ppe.clip_negative(p)
@@ -195,20 +199,27 @@ class NumpyBackend:
 
     #: Verlet skin of the neighbour cache, in l0 (a rebuild when a particle moved skin/2)
     skin = 1.0
+    #: cell side of the CG coarse correction, in l0 (None: plain Jacobi), and how many
+    #: steps its inverted coarse matrix is kept
+    coarse_cell = 3.0
+    coarse_refresh = 10
 
     def __init__(self, scene, params, consts, solver="cg", stages=None):
         self.params, self.consts = params, consts
         self.gravity = np.asarray(scene.gravity_dir, dtype=float) * params.g
         self.domain, self.solver, self.stages = scene.domain, solver, stages
         self.neighbors = NeighborCache(self.skin * params.l0)
+        self.coarse = (None if self.coarse_cell is None else
+                       ppe.CoarseCorrection(self.coarse_cell * params.l0, self.coarse_refresh))
 
     def step(self, state, dt):
         return step(state, self.params, self.consts, self.gravity, self.domain, dt,
-                    self.solver, self.stages, search=self.neighbors.pairs)
+                    self.solver, self.stages, search=self.neighbors.pairs,
+                    coarse=self.coarse)
 
 
 def step(state: State, params, consts: Constants, gravity, domain, dt: float,
-         solver: str = "cg", stages=None, search=None):
+         solver: str = "cg", stages=None, search=None, coarse=None):
     """Advance ``state`` by one step ``dt``; returns (new State, StepInfo).
 
     ``gravity`` is the acceleration vector [m/s^2] (the scene's direction times g).
@@ -216,7 +227,10 @@ def step(state: State, params, consts: Constants, gravity, domain, dt: float,
     ``pressure_step``, ``correct``, ...) — the lessons plug students' code in here.
     ``search(pos, radius, active)`` finds the neighbour pairs; it defaults to
     `neighbor_pairs`, and `NumpyBackend` passes a `NeighborCache` (the same pairs, found
-    mostly by filtering a Verlet list kept from step to step).
+    mostly by filtering a Verlet list kept from step to step).  ``coarse``, a
+    `mps.pressure.CoarseCorrection`, preconditions the built-in `pressure_step`'s CG
+    (the same pressure to cg_tol, in fewer iterations); a replaced ``pressure_step`` is
+    called as before.
     """
     if search is None:
         search = neighbor_pairs
@@ -245,8 +259,11 @@ def step(state: State, params, consts: Constants, gravity, domain, dt: float,
     # 5-9: pressure; its pairs leave dummies out
     takes = active & (kind != DUMMY)
     pairs_p = pairs.where(takes[pairs.i] & takes[pairs.j])
+    extra = {}
+    if coarse is not None and S["pressure_step"] is pressure_step:
+        extra["precond"] = lambda system: coarse.operator(system, pos[system.rows])
     p, phat, bc, info = S["pressure_step"](pairs_p, n_star, kind, vel, state.p, params,
-                                           consts, dt, solver)
+                                           consts, dt, solver, **extra)
     # 10: pressure gradient corrects u* and r*
     pos, vel = S["correct"](pairs_p.within(params.re_n), pos, vel, p, phat, kind,
                             params.rho, params.re_n, consts.n0_n, dt)

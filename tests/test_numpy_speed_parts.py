@@ -4,13 +4,18 @@
   pairs in the documented order (by i, then j) with dx, dy exact;
 - `NeighborCache` (Verlet candidate list + the last answer) gives bit for bit what a fresh
   `neighbor_pairs` gives, over moves, radii and active masks that exercise every branch;
-- a `NumpyBackend` run (which uses the cache) is bit for bit the plain `step` run.
+- a `NumpyBackend` run (which uses the cache) is bit for bit the plain `step` run when
+  its CG preconditioner is the plain one (Jacobi);
+- `solve_cg` with the two-level `CoarseCorrection` (fresh, kept from another system, or
+  with cells that match no kept cell) and the fast row operator reaches the dense
+  solution to the tolerance, and the backend's step with it is the plain step to 1e-9.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from mps import pressure as ppe
 from mps.neighbors import neighbor_pairs, brute_force_pairs, NeighborCache
 from mps.scenes import dam_break
 from mps.scenes.weir import weir_surge
@@ -89,6 +94,7 @@ def test_backend_run_is_the_plain_step_run(case):
     a = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n), scene.kind.copy())
     b = a.copy()
     backend = NumpyBackend(scene, params, c)
+    backend.coarse = None
     for _ in range(120):
         a, ia = backend.step(a, params.dt)
         b, ib = step(b, params, c, g, scene.domain, params.dt)
@@ -96,3 +102,83 @@ def test_backend_run_is_the_plain_step_run(case):
     for name in ("pos", "vel", "p", "kind"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert backend.neighbors.rebuilds < 120
+
+
+def _system(scene, steps):
+    from helpers import evolve_numpy
+    from mps.step import active_mask
+    from mps.scene import FLUID, DUMMY
+    params = scene.params
+    st, c = evolve_numpy(scene, steps)
+    active = active_mask(st.kind, st.pos, params)
+    pairs = neighbor_pairs(st.pos, params.re_lap, active)
+    from mps import operators as ops
+    n_star = ops.number_density(pairs.within(params.re_n), params.re_n, len(st.kind))
+    takes = active & (st.kind != DUMMY)
+    pp = pairs.where(takes[pairs.i] & takes[pairs.j])
+    bc = ppe.classify(st.kind, n_star, c.n0_n, params.beta)
+    b = ppe.source_term(bc, n_star, c.n0_n, params.dt, params.gamma)
+    conn = ppe.dirichlet_connected(pp, bc)
+    system = ppe.assemble(pp, bc, b, c.n0_lap, c.lambda0, params.re_lap, params.rho,
+                          params.dt, params.compressibility, conn)
+    return system, st.pos[system.rows], st.p[system.rows]
+
+
+def _rel(x, y):
+    return float(np.max(np.abs(x - y)) / np.max(np.abs(y)))
+
+
+def test_coarse_correction_solves_to_tolerance():
+    scene = dam_break(l0=0.02)
+    system, xy, p_prev = _system(scene, 150)
+    dense = ppe.solve_dense(system)
+    l0 = scene.l0
+    x_j, it_j, res_j = ppe.solve_cg(system, None, 1e-12, 5000)
+    pc = ppe.CoarseCorrection(3.0 * l0, refresh=2)
+    x_c, it_c, res_c = ppe.solve_cg(system, None, 1e-12, 5000, pc.operator(system, xy))
+    assert res_j <= 1e-12 and res_c <= 1e-12 and it_c < it_j
+    assert _rel(x_j, dense) < 1e-9 and _rel(x_c, dense) < 1e-9
+    # the true residual of the answer, not the recurrence's
+    for x in (x_j, x_c):
+        r = system.b - system.matvec(x)
+        assert np.linalg.norm(r) <= 2e-12 * np.linalg.norm(system.b)
+    # a kept inverse from a different state (another time, cells shifted by half a cell):
+    # a weaker preconditioner, the same solution
+    other, xy2, _ = _system(scene, 100)
+    pc2 = ppe.CoarseCorrection(3.0 * l0, refresh=100)
+    pc2.operator(other, xy2 + 1.5 * l0)
+    x_s, _, res_s = ppe.solve_cg(system, p_prev, 1e-12, 5000, pc2.operator(system, xy))
+    assert res_s <= 1e-12 and _rel(x_s, dense) < 1e-9 and pc2.inversions == 1
+    # no kept cell matches at all: Jacobi alone
+    x_n, it_n, _ = ppe.solve_cg(system, None, 1e-12, 5000, pc2.operator(system, xy + 100.0))
+    assert _rel(x_n, dense) < 1e-9 and it_n == it_j
+
+
+def test_row_operator_is_matvec():
+    scene = dam_break(l0=0.04)
+    system, _, _ = _system(scene, 50)
+    x = np.random.default_rng(0).standard_normal(len(system.rows))
+    out = np.empty_like(x)
+    np.testing.assert_allclose(ppe._row_operator(system)(x, out), system.matvec(x),
+                               rtol=1e-13, atol=1e-13 * np.abs(system.matvec(x)).max())
+    # entries out of row order, and a row with no off-diagonal entry
+    o = np.random.default_rng(1).permutation(len(system.k))
+    keep = o[system.k[o] != 3]
+    shuffled = system._replace(k=system.k[keep], l=system.l[keep], coef=system.coef[keep])
+    np.testing.assert_allclose(ppe._row_operator(shuffled)(x, out), shuffled.matvec(x),
+                               rtol=1e-13, atol=1e-13 * np.abs(shuffled.matvec(x)).max())
+
+
+@pytest.mark.parametrize("case, warm", [("dam-break", 150), ("weir", 60)])
+def test_backend_step_with_coarse_correction_is_the_plain_step(case, warm):
+    from helpers import evolve_numpy
+    scene = dam_break() if case == "dam-break" else weir_surge(l0=0.05, x_end=7.0)
+    params = scene.params.replace(cg_tol=1e-14, cg_maxiter=20000)
+    st, c = evolve_numpy(scene, warm, params)
+    g = np.asarray(scene.gravity_dir) * params.g
+    a, ia = NumpyBackend(scene, params, c).step(st.copy(), params.dt)
+    b, ib = step(st.copy(), params, c, g, scene.domain, params.dt)
+    assert ia.cg_iterations < ib.cg_iterations
+    assert np.array_equal(a.kind, b.kind)
+    assert _rel(a.pos - st.pos, b.pos - st.pos) < 1e-9
+    assert _rel(a.vel, b.vel) < 1e-9 and _rel(a.p, b.p) < 1e-9
