@@ -20,7 +20,7 @@ Cases and error measures
 
 Axes: an l0 ladder per case, backend (numpy, numba), pressure-solver tolerance, the PPE
 source ('textbook', 'mixed'), and the weir's "model only what a scene needs" switches
-(idle_walls, x_end = 7.0 m, adaptive_dt).
+(idle_walls, x_end = 7.0 m, adaptive_dt and its largest step dt).
 
 Baselines measured in the same run: a textbook mode (all-pairs neighbour search by
 `mps.neighbors.brute_force_pairs` and a dense direct solve, as the textbook program does)
@@ -330,9 +330,10 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
     switches = [("full scene, all walls", dict(x_end=None, idle_walls=False)),
                 ("full scene, idle_walls", dict(x_end=None, idle_walls=True)),
                 ("x_end=7, all walls", dict(x_end=7.0, idle_walls=False)),
-                ("class + adaptive_dt", dict(x_end=7.0, idle_walls=True, adaptive_dt=True)),
-                ("class + adaptive_dt<=0.003", dict(x_end=7.0, idle_walls=True,
-                                                     adaptive_dt=True, dt=0.003))]
+                ("class switches, dt<=0.001", dict(x_end=7.0, idle_walls=True,
+                                                    adaptive_dt=True, dt=0.001)),
+                ("class switches, dt<=0.003", dict(x_end=7.0, idle_walls=True,
+                                                    adaptive_dt=True, dt=0.003))]
     for name, kw in switches:
         sc = weir_surge(l0=l0, **kw)
         weir_runs.append(add("weir", name, fast, sc, T, lambda r, sc=sc: _weir_measures(sc, r),

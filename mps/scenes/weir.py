@@ -53,6 +53,7 @@ PAPER_BLOCK = ((0.5, 0.4), (1.5, 0.2))
 #: scene's spread under solver-tolerance perturbations), against the full scene with the
 #: same step rule and against the full scene at the paper's fixed 0.001 s
 #: (tests/test_weir.py).
+PAPER_L0, PAPER_DT = 0.02, 0.001
 CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True, dt=0.002)
 
 
@@ -241,8 +242,14 @@ def pond_fill(result, frame):
 
 
 def class_scene(slope_deg: float = 10.0, pond: bool = True, **changes):
-    """The class scene: `weir_surge` at the reduced resolution of `CLASS_SCENE`."""
+    """The class scene: `weir_surge` at the reduced resolution of `CLASS_SCENE`.
+
+    Another ``l0`` keeps the rest of the class switches; unless ``dt`` is given too, its
+    largest step scales with it as the class scene's does (dt = 0.001 s x l0 / 0.02 m, the
+    paper's step at the paper's l0)."""
     kw = dict(CLASS_SCENE)
+    if "l0" in changes and "dt" not in changes:
+        kw["dt"] = round(PAPER_DT * float(changes["l0"]) / PAPER_L0, 12)
     kw.update(changes)
     return weir_surge(slope_deg=slope_deg, pond=pond, **kw)
 
