@@ -57,34 +57,12 @@ def _columns(pos):
     return np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
 
 
-def _sorted_pairs(pos, gi, gj):
-    """Pairs (gi, gj) sorted by i, then j, with their dx, dy, r taken from ``pos``."""
-    n = len(pos)
-    key = gi * n
-    key += gj
-    key.sort()                          # one sort of an int64 key: much faster than lexsort
-    gi = key // n
-    key -= gi * n
-    return Pairs(gi, key, *_distances(*_columns(pos), gi, key))
-
-
-def neighbor_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
-    """All ordered pairs (i, j), i != j, with |r_j - r_i| < radius, by a cell-linked list.
-
-    ``pos`` is an (N, 2) array [m]; ``active`` an optional boolean mask of the particles that
-    take part (ghosts, idle walls are left out).  Indices refer to rows of ``pos``.
-
-    How: particles are sorted by cell (cells of side ``radius``, numbered column by
-    column, with a ring of empty cells around); the three cells (cx + ox, cy - 1..cy + 1)
-    of a column are then one contiguous run of the sorted order.  Each unordered pair is
-    checked once: from a particle, the rest of its own cell and the cell above, and the
-    three cells of the next column.  The pairs found are mirrored and sorted.
-    """
-    pos = np.asarray(pos, dtype=float)
+def _pair_indices(pos, radius, active):
+    """(i, j) of `neighbor_pairs`, sorted by i, then j, without dx, dy, r."""
     idx = np.arange(len(pos)) if active is None else np.flatnonzero(active)
     m = len(idx)
     if m < 2:
-        return _empty_pairs()
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     p = pos[idx]
     origin = p.min(axis=0)
     cell = np.floor((p - origin) / radius).astype(np.int64) + 1
@@ -102,14 +80,37 @@ def neighbor_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None = N
     hi = np.concatenate([first[sc + 2], first[sc + ncy + 2]])
     cnt = hi - lo
     total = int(cnt.sum())
-    owner = np.concatenate([a, a])
-    ii = np.repeat(owner, cnt)
+    ii = np.repeat(np.concatenate([a, a]), cnt)
     jj = np.arange(total) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)
     _, _, r = _distances(*_columns(ps), ii, jj)
     keep = np.flatnonzero(r < radius)
-    gi = idx[order[ii[keep]]]
-    gj = idx[order[jj[keep]]]
-    return _sorted_pairs(pos, np.concatenate([gi, gj]), np.concatenate([gj, gi]))
+    back = idx[order]                   # sorted position -> index in pos
+    gi = back.take(ii.take(keep))
+    gj = back.take(jj.take(keep))
+    # both directions, as one int64 key i n + j; one sort (much faster than lexsort)
+    n = len(pos)
+    key = np.concatenate([gi * n + gj, gj * n + gi])
+    key.sort()
+    i = key // n
+    key -= i * n
+    return i, key
+
+
+def neighbor_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
+    """All ordered pairs (i, j), i != j, with |r_j - r_i| < radius, by a cell-linked list.
+
+    ``pos`` is an (N, 2) array [m]; ``active`` an optional boolean mask of the particles that
+    take part (ghosts, idle walls are left out).  Indices refer to rows of ``pos``.
+
+    How: particles are sorted by cell (cells of side ``radius``, numbered column by
+    column, with a ring of empty cells around); the three cells (cx + ox, cy - 1..cy + 1)
+    of a column are then one contiguous run of the sorted order.  Each unordered pair is
+    checked once: from a particle, the rest of its own cell and the cell above, and the
+    three cells of the next column.  The pairs found are mirrored and sorted.
+    """
+    pos = np.asarray(pos, dtype=float)
+    i, j = _pair_indices(pos, radius, active)
+    return Pairs(i, j, *_distances(*_columns(pos), i, j))
 
 
 def brute_force_pairs(pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
@@ -170,9 +171,10 @@ class NeighborCache:
     def _filter(x, y, active, same_active, ref_pairs, reach, radius):
         """The pairs within ``radius`` now, from pairs that were within ``reach`` before."""
         i, j = ref_pairs.i, ref_pairs.j
-        pre = np.flatnonzero(ref_pairs.r < reach)
-        if len(pre) < len(i):
-            i, j = i.take(pre), j.take(pre)
+        if ref_pairs.r is not None:     # the last answer: drop pairs that were too far
+            pre = np.flatnonzero(ref_pairs.r < reach)
+            if len(pre) < len(i):
+                i, j = i.take(pre), j.take(pre)
         dx, dy, r = _distances(x, y, i, j)
         ok = r < radius
         if not same_active:
@@ -193,8 +195,9 @@ class NeighborCache:
                 break
         else:
             R = self.radius + self.skin
-            ref = self._cand = (x.copy(), y.copy(), active.copy(), R,
-                                neighbor_pairs(pos, R, active))
+            ci, cj = _pair_indices(pos, R, active)
+            ref = self._cand = (x.copy(), y.copy(), active.copy(), R, Pairs(ci, cj, None, None,
+                                                                            None))
             self.rebuilds += 1
             reach = np.inf
         if len(ref[4].i) == 0:

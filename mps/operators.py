@@ -19,6 +19,13 @@ def _sum_over_j(pairs, values, n):
     return np.bincount(pairs.i, weights=values, minlength=n)
 
 
+def _difference(phi, pairs):
+    """phi_j - phi_i for every pair (phi a 1-d array)."""
+    d = phi.take(pairs.j)
+    d -= phi.take(pairs.i)
+    return d
+
+
 def number_density(pairs, re: float, n: int) -> np.ndarray:
     """Particle number density n_i = Sigma_{j != i} w(|r_j - r_i|), Eq. (5)'s weight.
 
@@ -37,7 +44,9 @@ def gradient(pairs, phi: np.ndarray, re: float, n0: float, n: int,
     """
     phi = np.asarray(phi, dtype=float)
     own = phi if phi_i is None else np.asarray(phi_i, dtype=float)
-    f = (phi[pairs.j] - own[pairs.i]) / (pairs.r * pairs.r) * weight(pairs.r, re)
+    f = phi.take(pairs.j)
+    f -= own.take(pairs.i)
+    f = f / (pairs.r * pairs.r) * weight(pairs.r, re)
     gx = _sum_over_j(pairs, f * pairs.dx, n)
     gy = _sum_over_j(pairs, f * pairs.dy, n)
     return (DIM / n0) * np.column_stack([gx, gy])
@@ -54,10 +63,10 @@ def laplacian(pairs, phi: np.ndarray, re: float, n0: float, lambda0: float,
     w = weight(pairs.r, re)
     coef = 2 * DIM / (lambda0 * n0)
     if phi.ndim == 1:
-        return coef * _sum_over_j(pairs, (phi[pairs.j] - phi[pairs.i]) * w, n)
-    diff = (phi[pairs.j] - phi[pairs.i]) * w[:, None]
-    return coef * np.column_stack([_sum_over_j(pairs, diff[:, k], n)
-                                   for k in range(phi.shape[1])])
+        return coef * _sum_over_j(pairs, _difference(phi, pairs) * w, n)
+    # component by component: gathers from a contiguous column are much faster
+    return coef * np.column_stack([_sum_over_j(pairs, _difference(
+        np.ascontiguousarray(phi[:, k]), pairs) * w, n) for k in range(phi.shape[1])])
 
 
 def divergence(pairs, u: np.ndarray, re: float, n0: float, n: int) -> np.ndarray:
@@ -65,6 +74,8 @@ def divergence(pairs, u: np.ndarray, re: float, n0: float, n: int) -> np.ndarray
 
     The companion of Eq. (3); used by the 'mixed' source term (not in the paper).
     """
-    du = u[pairs.j] - u[pairs.i]
-    f = (du[:, 0] * pairs.dx + du[:, 1] * pairs.dy) / (pairs.r * pairs.r) * weight(pairs.r, re)
+    u = np.asarray(u, dtype=float)
+    dux = _difference(np.ascontiguousarray(u[:, 0]), pairs)
+    duy = _difference(np.ascontiguousarray(u[:, 1]), pairs)
+    f = (dux * pairs.dx + duy * pairs.dy) / (pairs.r * pairs.r) * weight(pairs.r, re)
     return (DIM / n0) * _sum_over_j(pairs, f, n)

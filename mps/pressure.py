@@ -50,13 +50,19 @@ def dirichlet_connected(pairs, bc: np.ndarray) -> np.ndarray:
     """
     connected = bc == SURFACE
     inner = bc == INNER
-    while True:
-        reached = np.zeros(len(bc), dtype=bool)
-        reached[pairs.i[connected[pairs.j]]] = True
-        new = reached & inner & ~connected
-        if not new.any():
-            return connected
-        connected |= new
+    # the links that can still reach someone: from an inner particle not yet reached.
+    # The set reached in the end does not depend on the order of the passes, so each
+    # pass marks what it reaches at once and drops the links of those it reached.
+    k = np.flatnonzero(inner[pairs.i] & ~connected[pairs.i])
+    pi, pj = pairs.i.take(k), pairs.j.take(k)
+    while len(pi):
+        hit = np.flatnonzero(connected.take(pj))
+        if len(hit) == 0:
+            break
+        connected[pi.take(hit)] = True
+        k = np.flatnonzero(~connected.take(pi))
+        pi, pj = pi.take(k), pj.take(k)
+    return connected
 
 
 class PPESystem(NamedTuple):

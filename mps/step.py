@@ -198,7 +198,7 @@ class NumpyBackend:
     name = "numpy"
 
     #: Verlet skin of the neighbour cache, in l0 (a rebuild when a particle moved skin/2)
-    skin = 1.0
+    skin = 0.6
     #: cell side of the CG coarse correction, in l0 (None: plain Jacobi), and how many
     #: steps its inverted coarse matrix is kept
     coarse_cell = 3.0

@@ -182,3 +182,30 @@ def test_backend_step_with_coarse_correction_is_the_plain_step(case, warm):
     assert np.array_equal(a.kind, b.kind)
     assert _rel(a.pos - st.pos, b.pos - st.pos) < 1e-9
     assert _rel(a.vel, b.vel) < 1e-9 and _rel(a.p, b.p) < 1e-9
+
+
+def _connected_by_whole_passes(pairs, bc):
+    """The plain algorithm: repeat a pass over every link until nothing new is reached."""
+    connected = bc == ppe.SURFACE
+    inner = bc == ppe.INNER
+    while True:
+        reached = np.zeros(len(bc), dtype=bool)
+        reached[pairs.i[connected[pairs.j]]] = True
+        new = reached & inner & ~connected
+        if not new.any():
+            return connected
+        connected |= new
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_dirichlet_connected_is_the_plain_search(seed):
+    rng = np.random.default_rng(seed)
+    pos = rng.random((600, 2)) * [3.0, 1.0]
+    pairs = neighbor_pairs(pos, 0.07)
+    if seed % 2:                    # one-way links too: not only symmetric pair lists
+        pairs = pairs.where(rng.random(len(pairs.i)) < 0.7)
+    bc = rng.choice([ppe.NO_EQUATION, ppe.SURFACE, ppe.INNER], 600,
+                    p=[0.1, 0.02, 0.88]).astype(np.int8)
+    got = ppe.dirichlet_connected(pairs, bc)
+    assert np.array_equal(got, _connected_by_whole_passes(pairs, bc))
+    assert got.any() and not got.all()
