@@ -154,7 +154,7 @@ def _row_operator(system: PPESystem):
     acc = np.empty(len(nonempty))
 
     def apply(x, out):
-        np.take(x, l, out=buf)
+        np.take(x, l, out=buf, mode="clip")   # "raise" would buffer the output
         np.multiply(buf, coef, out=buf)
         if every_row:
             np.add.reduceat(buf, starts, out=out)
@@ -226,9 +226,10 @@ class CoarseCorrection:
     D is the diagonal of A (Jacobi, the fine level).  Z is piecewise constant on
     aggregates: the unknowns binned by position into square cells of side ``cell`` [m]
     (Z_ka = 1 when row k lies in cell a).  E = Z^T A Z is the coarse (Galerkin) matrix,
-    small and dense, inverted with numpy.linalg.  Jacobi alone removes the particle-scale
-    part of the error quickly but the smooth part (over the depth of the water) slowly;
-    the coarse correction takes that part, so CG needs several times fewer iterations.
+    small and dense, inverted through its Cholesky factor (numpy.linalg).  Jacobi alone
+    removes the particle-scale part of the error quickly but the smooth part (over the
+    depth of the water) slowly; the coarse correction takes that part, so CG needs
+    several times fewer iterations.
 
     M is symmetric positive definite for any aggregates and any symmetric positive
     definite E^-1, so CG reaches the same solution to the same tolerance.  That is why
@@ -238,7 +239,7 @@ class CoarseCorrection:
     kept get the Jacobi part only.  One object serves one run (`NumpyBackend` holds it).
     """
 
-    def __init__(self, cell: float, refresh: int = 10):
+    def __init__(self, cell: float, refresh: int = 20):
         self.cell = float(cell)
         self.refresh = int(refresh)
         self.inversions = 0
@@ -286,13 +287,31 @@ class CoarseCorrection:
         e -= np.bincount(agg[system.k] * nc + agg[system.l], weights=system.coef,
                          minlength=nc * nc)
         try:
-            einv = np.linalg.inv(e.reshape(nc, nc))
+            li = _lower_inverse(np.linalg.cholesky(e.reshape(nc, nc)))
         except np.linalg.LinAlgError:
-            return                  # leave Jacobi alone; CG is still correct
+            return                  # not positive definite: Jacobi alone (CG still correct)
+        einv = li.T @ li            # E^-1 = L^-T L^-1
         if not np.all(np.isfinite(einv)):
             return
         self._cells, self._einv = cells, 0.5 * (einv + einv.T)
         self.inversions += 1
+
+
+def _lower_inverse(low, leaf=48):
+    """The inverse of a lower-triangular matrix, by halves: [[A, 0], [B, C]]^-1 =
+    [[A^-1, 0], [-C^-1 B A^-1, C^-1]] (matrix products do the work; about a third of the
+    arithmetic of a general inverse)."""
+    n = len(low)
+    if n <= leaf:
+        return np.linalg.inv(low)
+    h = n // 2
+    a = _lower_inverse(low[:h, :h], leaf)
+    c = _lower_inverse(low[h:, h:], leaf)
+    out = np.zeros_like(low)
+    out[:h, :h] = a
+    out[h:, h:] = c
+    out[h:, :h] = -(c @ (low[h:, :h] @ a))
+    return out
 
 
 def solve_dense(system: PPESystem) -> np.ndarray:

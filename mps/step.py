@@ -202,7 +202,7 @@ class NumpyBackend:
     #: cell side of the CG coarse correction, in l0 (None: plain Jacobi), and how many
     #: steps its inverted coarse matrix is kept
     coarse_cell = 3.0
-    coarse_refresh = 10
+    coarse_refresh = 20
 
     def __init__(self, scene, params, consts, solver="cg", stages=None):
         self.params, self.consts = params, consts
