@@ -13,35 +13,42 @@ lower (L) and upper (U = L^T) parts; the rows of ``vs``/``col`` hold the lower e
 first (``ptr[k]:mid[k]``), then the upper ones (``mid[k]:ptr[k+1]``).
 
 - **Aggregates.**  The rows' positions are binned in square cells of side H = c l0
-  (c = ``cells`` l0 per cell side, default 4); each non-empty cell is one aggregate.  Z is
-  the m x mc 0/1 matrix with Z[k, I] = 1 when row k lies in cell I.  Cells are numbered
-  column by column (x-major, y-minor), so for a long thin scene (the weir: 10 m x 0.6 m)
-  the coarse matrix is banded with a bandwidth of about (cells per column) x (reach).
-- **Coarse matrix.**  E = Z^T A~ Z (E[I, J] = sum of A~[k, j] over k in I, j in J), built
-  in one pass over the CSR, stored as an envelope (profile: row I from its first nonzero
-  column to the diagonal) and factored E = G G^T by envelope Cholesky (the factor has no
-  nonzero outside the envelope).  E is symmetric positive definite whenever A~ is (Z has
-  full column rank); a pivot that is not clearly positive makes the solver fall back to
-  `mps.fast._pcg_sgs`.
-- **Preconditioner** (``cycle="mult"``, the default): one symmetric two-grid cycle for
-  A~ z = r from z = 0: forward Gauss-Seidel sweep, coarse correction
-  z += Z E^-1 Z^T (r - A~ z), backward Gauss-Seidel sweep.  Its error propagator is
-  (I - (I-U)^-1 A~)(I - Z E^-1 Z^T A~)(I - (I-L)^-1 A~), an A~-norm contraction, so the
-  preconditioner is symmetric positive definite and CG applies.  Implemented in two passes
-  over the matrix (`_two_grid`):
-      y1 = (I-L)^-1 r                      forward sweep; r1 = r - A~ y1 = U y1 (scattered)
-      w  = Z E^-1 Z^T r1                   coarse correction
-      d' = (I-U)^-1 (r1 + L w)             backward sweep (equals w + post-smoothing step)
-      z  = y1 + d',   A~ z = r - L (d' - w)  (scattered in the same backward sweep)
-  so the product A~ z that CG needs comes for free and an iteration costs about 1.5
-  matrix passes (`_pcg_sgs`: 1) plus the two triangular solves with G.
-  ``cycle="add"`` is the additive variant z = (I-U)^-1 (I-L)^-1 r + Z E^-1 Z^T r (plus a
-  separate product A~ z: about 2 passes), kept for comparison.
-- **CG** on A~ x~ = D^-1/2 b, x~ = D^1/2 x, warm-started from the given x, stopping when the
-  ORIGINAL residual |b - A x| = |D^1/2 (D^-1/2 b - A~ x~)| <= tol |b|, the criterion of
-  `_pcg_sgs` and of the reference solver.  The recursively updated residual is checked
-  against a freshly computed one before stopping (and CG restarts from it if rounding made
-  the two differ).
+  (c = ``cells``, default `CELLS` = 4); each non-empty cell is one aggregate.  Z is the
+  m x mc 0/1 matrix with Z[k, I] = 1 when row k lies in cell I.  Cells are numbered column
+  by column (x-major, y-minor), so for a long thin scene (the weir: 10 m x 0.6 m) the
+  coarse matrix is banded with a bandwidth of about (cells per column) x (reach in cells).
+- **Y = L Z** (`_restrict_lower`): row k of L with its entries summed per aggregate, 3-6
+  entries a row instead of about 12.  It is all the coarse level needs (restriction,
+  prolongation and E); `_transpose_lz` stores Y^T too, so that Y^T r is a gather.
+- **Coarse matrix.**  E = Z^T A~ Z = Z^T Z - Z^T Y - Y^T Z (E[I, J] = sum of A~[k, j] over
+  k in I, j in J), stored as an envelope (profile: row I from its first nonzero column to
+  the diagonal) and factored E = G G^T by envelope Cholesky (the factor has no nonzero
+  outside the envelope), O(sum of squared row lengths).  E is symmetric positive definite
+  whenever A~ is (Z has full column rank); a pivot that is not clearly positive makes the
+  solver fall back to `mps.fast._pcg_sgs`.
+- **Preconditioner: the symmetric two-grid cycle** for A~ z = r from z = 0: forward
+  Gauss-Seidel sweep, coarse correction z += Z E^-1 Z^T (r - A~ z), backward Gauss-Seidel
+  sweep.  Its error propagator (I - (I-U)^-1 A~)(I - Z E^-1 Z^T A~)(I - (I-L)^-1 A~) is a
+  contraction in the A~-norm, so the cycle is a symmetric positive definite preconditioner
+  B.  With K = I - L, (I-L) y1 = r gives r - A~ y1 = U y1 and Z^T U y1 = Y^T y1, and the
+  cycle collapses to (`_two_grid` does it the long way, in sweeps; the tests hold the two
+  equal)
+      B = K^-T H K^-1,   H = I + Y E^-1 Y^T,
+  i.e. symmetric Gauss-Seidel (K^-T K^-1) with a rank-mc correction in the middle.
+- **CG** (`_pcg_eis_two_level`) therefore runs exactly as `_pcg_sgs` does, on
+  K^-1 A~ K^-T y = K^-1 D^-1/2 b with x~ = K^-T y, x = D^-1/2 x~ and Eisenstat's trick (one
+  matrix pass per product), plus the preconditioner H: a gather over Y^T, two triangular
+  solves with G, a gather over Y.  An iteration costs about 1.4-1.7 `_pcg_sgs` iterations;
+  the iteration count is 5-6 times smaller at l0 = 0.01 m and nearly independent of l0
+  (11 at 0.04, 13 at 0.02, 15 at 0.01 on the weir scene, against 22, 40, 75).  Warm
+  start from the given x; it stops when the ORIGINAL residual |b - A x| <= tol |b|, the
+  criterion of `_pcg_sgs` and of the reference solver, and confirms it on a freshly
+  computed residual b - A x before returning (restarting CG from it if rounding made the
+  recursive residual drift).
+- Measured and dropped: the additive preconditioner (I-U)^-1 (I-L)^-1 + Z E^-1 Z^T (twice
+  the iterations of the two-grid cycle and a separate product A~ z per iteration); CG on
+  A~ with the cycle applied in sweeps (`_two_grid`: same iterates, ~25% more per
+  iteration); aggregates of 2 l0 (fewer iterations, larger E and Y: slower).
 
 The entry point is `solve_twolevel`; `TwoLevelWork` holds the work arrays (allocated once,
 grown when a system is larger).  Every kernel is a serial loop in a fixed order, so the
@@ -49,16 +56,19 @@ result is bitwise reproducible.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from .fast import _pcg_sgs
+from .fast import _pcg_sgs, _lower_solve, _upper_solve, _true_norm
 
-#: below this many unknowns `solve_twolevel` hands the system to `_pcg_sgs` (measured
-#: crossover on the weir scene, see the module's test and the measurement note)
-MIN_ROWS = 1500
+#: below this many unknowns `solve_twolevel` hands the system to `_pcg_sgs`: measured on
+#: the weir scene, the two-level solver is 10-25% faster at m ~ 600 while the surge runs
+#: (t = 0.3 s) but 10-20% slower in the calmer pond (t = 1.5 s), and faster in both from
+#: m ~ 1000 on (0.35 x the time of `_pcg_sgs` at m ~ 7300, l0 = 0.01 m)
+MIN_ROWS = 1000
+#: side of an aggregate's cell, in l0 (3 did as well within the noise; 2 needs fewer
+#: iterations but a larger coarse matrix and more LZ entries: slower)
+CELLS = 4.0
 
 
 @njit(cache=True)
@@ -133,6 +143,28 @@ def _restrict_lower(m, ptr, mid, col, vs, agg, mc, lzptr, lzcol, lzval, slot):
             p += new
         lzptr[k + 1] = p
     return p
+
+
+@njit(cache=True)
+def _transpose_lz(m, mc, lzptr, lzcol, lzval, ytptr, ytrow, ytval):
+    """LZ^T in CSR (row J: the rows k with an entry in aggregate J, increasing k), so the
+    restriction LZ^T r is a gather."""
+    for c in range(mc + 1):
+        ytptr[c] = 0
+    for q in range(lzptr[m]):
+        ytptr[lzcol[q] + 1] += 1
+    for c in range(mc):
+        ytptr[c + 1] += ytptr[c]
+    for k in range(m):
+        for q in range(lzptr[k], lzptr[k + 1]):
+            c = lzcol[q]
+            d = ytptr[c]
+            ytrow[d] = k
+            ytval[d] = lzval[q]
+            ytptr[c] = d + 1
+    for c in range(mc, 0, -1):
+        ytptr[c] = ytptr[c - 1]
+    ytptr[0] = 0
 
 
 @njit(cache=True)
@@ -217,8 +249,10 @@ def _coarse_solve(mc, first, eoff, ev, y):
 @njit(cache=True)
 def _two_grid(m, mc, ptr, mid, col, vs, lzptr, lzcol, lzval, first, eoff, ev, r, z, az, y1,
               lw, ec):
-    """z = B r for the symmetric two-grid cycle (see the module docstring) and az = A~ z;
-    returns r.z.  Scratch: y1, lw (length m), ec (length mc)."""
+    """z = B r for the symmetric two-grid cycle done in sweeps, and az = A~ z; returns r.z.
+    Scratch: y1, lw (length m), ec (length mc).  Not used by the solver (which applies the
+    same B as K^-T H K^-1, see the module docstring): kept as the readable form of the
+    cycle, which the tests hold equal to both the textbook cycle and K^-T H K^-1."""
     # forward sweep y1 = (I-L)^-1 r; restriction ec = Z^T (r - A~ y1) = Z^T U y1 = LZ^T y1
     for c in range(mc):
         ec[c] = 0.0
@@ -265,13 +299,23 @@ def _matvec(m, ptr, col, vs, x, out):
 
 
 @njit(cache=True)
-def _pcg_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzcol, lzval,
-                   first, eoff, ev, xt, r, z, az, p, ap, y1, lw, ec):
-    """CG on A~ x~ = D^-1/2 b preconditioned by the two-grid cycle (E already factored),
-    warm-started from ``x`` (original variables; overwritten with the solution).  Stops
-    when |D^1/2 (D^-1/2 b - A~ x~)| = |b - A x| <= tol |b|, checked on a freshly computed
-    residual (CG restarts from it if the recursive one had drifted).
-    Returns (iterations, relative residual, ok)."""
+def _restrict(mc, ytptr, ytrow, ytval, r, ec, ec0):
+    """ec = ec0 = LZ^T r."""
+    for c in range(mc):
+        acc = 0.0
+        for q in range(ytptr[c], ytptr[c + 1]):
+            acc += ytval[q] * r[ytrow[q]]
+        ec[c] = acc
+        ec0[c] = acc
+
+
+@njit(cache=True)
+def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzcol, lzval,
+                       ytptr, ytrow, ytval, first, eoff, ev, yh, rh, p, q, t, u, ec, ec0):
+    """CG on K^-1 A~ K^-T y = K^-1 D^-1/2 b (x~ = K^-T y, K = I - L) preconditioned by
+    H = I + LZ E^-1 LZ^T.  Same iterates as CG on A~ with the two-grid cycle, since
+    K^-T H K^-1 is that cycle; the product with K^-1 A~ K^-T costs one matrix pass
+    (Eisenstat's trick, as `mps.fast._pcg_sgs`) and H only the LZ entries."""
     if m == 0:
         return 0, 0.0, True
     bnorm = 0.0
@@ -283,19 +327,26 @@ def _pcg_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzco
             x[k] = 0.0
         return 0, 0.0, True
     goal = tol * bnorm
+    # y = K^T x~, x~ = D^1/2 x
     for k in range(m):
-        xt[k] = sq[k] * x[k]
+        t[k] = sq[k] * x[k]
+    for k in range(m):
+        acc = t[k]
+        for qq in range(mid[k], ptr[k + 1]):
+            acc -= vs[qq] * t[col[qq]]
+        yh[k] = acc
     it = 0
     res = 0.0
     ok = False
     starts = 0
     while True:
-        # true residual r = D^-1/2 b - A~ x~ and |b - A x| = |D^1/2 r|
-        _matvec(m, ptr, col, vs, xt, r)
+        # x~ = K^-T y (in t), u = D^-1/2 b - A~ x~ and |b - A x| = |D^1/2 u|
+        _upper_solve(m, ptr, mid, col, vs, yh, t)
+        _matvec(m, ptr, col, vs, t, u)
         tn = 0.0
         for k in range(m):
-            r[k] = b[k] / sq[k] - r[k]
-            v = sq[k] * r[k]
+            u[k] = b[k] / sq[k] - u[k]
+            v = sq[k] * u[k]
             tn += v * v
         tn = np.sqrt(tn)
         res = tn / bnorm
@@ -305,40 +356,62 @@ def _pcg_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzco
         if it >= maxiter or starts > 10:
             break
         starts += 1
-        rz = _two_grid(m, mc, ptr, mid, col, vs, lzptr, lzcol, lzval, first, eoff, ev, r, z,
-                       az, y1, lw, ec)
-        pap = 0.0
+        # r^ = K^-1 u; z = H r^ = r^ + LZ e with E e = LZ^T r^; p = z
+        _lower_solve(m, ptr, mid, col, vs, u, rh)
+        rr = 0.0
         for k in range(m):
-            p[k] = z[k]
-            ap[k] = az[k]
-            pap += z[k] * az[k]
+            rr += rh[k] * rh[k]
+        _restrict(mc, ytptr, ytrow, ytval, rh, ec, ec0)
+        ratio = tn / np.sqrt(rr) if rr > 0.0 else 1.0
+        _coarse_solve(mc, first, eoff, ev, ec)
+        rz = rr
+        for c in range(mc):
+            rz += ec0[c] * ec[c]
+        for k in range(m):
+            acc = rh[k]
+            for qq in range(lzptr[k], lzptr[k + 1]):
+                acc += lzval[qq] * ec[lzcol[qq]]
+            p[k] = acc
         while it < maxiter:
-            if not (pap > 0.0 and rz > 0.0):
-                break                          # breakdown (rounding): restart
-            alpha = rz / pap
-            tn = 0.0
+            # q = K^-1 A~ K^-T p = t + K^-1 (p - t), t = K^-T p
+            _upper_solve(m, ptr, mid, col, vs, p, t)
             for k in range(m):
-                xt[k] += alpha * p[k]
-                r[k] -= alpha * ap[k]
-                v = sq[k] * r[k]
-                tn += v * v
+                u[k] = p[k] - t[k]
+            _lower_solve(m, ptr, mid, col, vs, u, q)
+            pq = 0.0
+            for k in range(m):
+                q[k] += t[k]
+                pq += p[k] * q[k]
+            if not (pq > 0.0 and rz > 0.0):
+                break                          # breakdown (rounding): restart
+            alpha = rz / pq
+            rr = 0.0
+            for k in range(m):
+                yh[k] += alpha * p[k]
+                rk = rh[k] - alpha * q[k]
+                rh[k] = rk
+                rr += rk * rk
             it += 1
-            if np.sqrt(tn) <= goal:
-                break                          # to be confirmed by the true residual
-            rz_new = _two_grid(m, mc, ptr, mid, col, vs, lzptr, lzcol, lzval, first, eoff, ev,
-                               r, z, az, y1, lw, ec)
+            if ratio * np.sqrt(rr) <= 2.0 * goal or it == maxiter:
+                # |b - A x| = |D^1/2 K r^| for the recursive r^ (confirmed above on exit)
+                tn = _true_norm(m, ptr, mid, col, vs, sq, rh)
+                ratio = tn / np.sqrt(rr) if rr > 0.0 else 1.0
+                if tn <= goal:
+                    break
+            _restrict(mc, ytptr, ytrow, ytval, rh, ec, ec0)
+            _coarse_solve(mc, first, eoff, ev, ec)
+            rz_new = rr
+            for c in range(mc):
+                rz_new += ec0[c] * ec[c]
             beta = rz_new / rz
             rz = rz_new
-            # p = z + beta p and, without a product, A~ p = A~ z + beta A~ p
-            pap = 0.0
             for k in range(m):
-                pk = z[k] + beta * p[k]
-                apk = az[k] + beta * ap[k]
-                p[k] = pk
-                ap[k] = apk
-                pap += pk * apk
+                acc = rh[k]
+                for qq in range(lzptr[k], lzptr[k + 1]):
+                    acc += lzval[qq] * ec[lzcol[qq]]
+                p[k] = acc + beta * p[k]
     for k in range(m):
-        x[k] = xt[k] / sq[k]
+        x[k] = t[k] / sq[k]
     return it, res, ok
 
 
@@ -347,7 +420,7 @@ class TwoLevelWork:
     when a larger system comes; keep one per backend and pass it to every solve.
 
     After a solve: ``mc`` (coarse unknowns), ``nenv`` (envelope size of E), ``nlz``
-    (entries of LZ), ``used`` ("two-level", or "sgs" when the system was handed to
+    (entries of Y = L Z), ``used`` ("two-level", or "sgs" when the system was handed to
     `_pcg_sgs`) and ``fallback`` (True if that was because E was not positive definite)."""
 
     def __init__(self):
@@ -368,14 +441,18 @@ class TwoLevelWork:
             self.slot = np.empty(cap, np.int64)
             self.eoff = np.empty(cap + 1, np.int64)
             self.lzptr = np.empty(cap + 1, np.int64)
+            self.ytptr = np.empty(cap + 1, np.int64)
             self.ec = np.empty(cap)
+            self.ec0 = np.empty(cap)
             self.dh = np.ones(cap)
-            self.vec = [np.empty(cap) for _ in range(8)]
+            self.vec = [np.empty(cap) for _ in range(6)]
             self._m = cap
         if nnz > self._nz:
             self._nz = int(nnz * 1.25) + 16
             self.lzcol = np.empty(self._nz, np.int64)
             self.lzval = np.empty(self._nz)
+            self.ytrow = np.empty(self._nz, np.int64)
+            self.ytval = np.empty(self._nz)
 
     def ensure_env(self, nenv):
         if nenv > self._env:
@@ -383,7 +460,7 @@ class TwoLevelWork:
             self.ev = np.empty(self._env)
 
 
-def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, cells=3.0,
+def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, cells=CELLS,
                    min_rows=MIN_ROWS):
     """Solve the scaled pressure system of `mps.fast._assemble` by two-level PCG.
 
@@ -391,7 +468,8 @@ def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, c
     rows; CSR ``ptr, mid, col, vs`` of V with lower entries first; ``sq`` = sqrt of the
     original diagonal; ``b`` the original right-hand side; ``x`` the warm start in
     original variables, overwritten with the solution; ``tol``, ``maxiter``), plus ``xy``
-    (positions of the m rows' particles, m x 2, for the aggregates), ``l0``, ``work`` (a
+    (positions of the m rows' particles, m x 2, for the aggregates: in NumbaBackend.step
+    ``self.pos2[self.rows[:m]]``), ``l0``, ``work`` (a
     `TwoLevelWork`), ``cells`` (side of an aggregate's cell, in l0) and ``min_rows``
     (smaller systems go to `_pcg_sgs`, which is faster there).
 
@@ -415,9 +493,12 @@ def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, c
         work.used, work.fallback = "sgs", True
         return _sgs(m, ptr, mid, col, vs, sq, b, x, tol, maxiter, work)
     work.used = "two-level"
-    it, res, ok = _pcg_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter,
-                                 work.lzptr, work.lzcol, work.lzval, work.first, work.eoff,
-                                 work.ev, *work.vec, work.ec)
+    _transpose_lz(m, mc, work.lzptr, work.lzcol, work.lzval, work.ytptr, work.ytrow,
+                  work.ytval)
+    it, res, ok = _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter,
+                                     work.lzptr, work.lzcol, work.lzval, work.ytptr,
+                                     work.ytrow, work.ytval, work.first, work.eoff, work.ev,
+                                     *work.vec[:6], work.ec, work.ec0)
     return int(it), float(res), bool(ok)
 
 

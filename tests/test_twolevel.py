@@ -172,3 +172,51 @@ def test_fewer_iterations_than_sgs_at_l0_002():
     it, res, ok, _, work = _solve(s)
     assert ok1 and ok and work.used == "two-level"
     assert 2 * it < it_sgs, (it, it_sgs)
+
+
+def test_preconditioner_is_the_symmetric_two_grid_cycle(tank):
+    """The coarse matrix is Z^T A~ Z, and the preconditioner the solver applies,
+    K^-T (I + Y E^-1 Y^T) K^-1 with Y = L Z, is the textbook two-grid cycle (forward
+    Gauss-Seidel, exact coarse correction, backward Gauss-Seidel), built here densely."""
+    from mps import twolevel as T
+    s, m = tank, tank["m"]
+    w = TwoLevelWork()
+    w.ensure(m, s["ptr"][m])
+    mc = T._aggregate(m, s["xy"], 2.0 * s["l0"], w.agg, w.key)
+    nlz = T._restrict_lower(m, s["ptr"], s["mid"], s["col"], s["vs"], w.agg, mc, w.lzptr,
+                            w.lzcol, w.lzval, w.slot)
+    ne = T._coarse_profile(m, mc, w.agg, w.lzptr, w.lzcol, w.first, w.eoff)
+    w.ensure_env(ne)
+    assert T._coarse_factor(m, mc, w.agg, w.lzptr, w.lzcol, w.lzval, w.first, w.eoff, w.ev)
+    # dense pieces
+    At = _dense(s) / s["sq"][:, None] / s["sq"][None, :]          # A~ = I - V
+    L = -np.tril(At, -1)
+    U = L.T
+    Z = np.zeros((m, mc))
+    Z[np.arange(m), w.agg[:m]] = 1.0
+    E = Z.T @ At @ Z
+    G = np.zeros((mc, mc))
+    for i in range(mc):
+        f = w.first[i]
+        G[i, f:i + 1] = w.ev[w.eoff[i]:w.eoff[i + 1]]
+    assert np.allclose(G @ G.T, E, rtol=0, atol=1e-12 * np.abs(E).max())
+    Y = np.zeros((m, mc))
+    for k in range(m):
+        for q in range(w.lzptr[k], w.lzptr[k + 1]):
+            Y[k, w.lzcol[q]] += w.lzval[q]
+    assert nlz == w.lzptr[m] and np.allclose(Y, L @ Z, atol=1e-15)
+    r = np.cos(np.arange(m) * 0.7)
+    y1 = np.linalg.solve(np.eye(m) - L, r)
+    y2 = y1 + Z @ np.linalg.solve(E, Z.T @ (r - At @ y1))
+    y3 = y2 + np.linalg.solve(np.eye(m) - U, r - At @ y2)
+    K = np.eye(m) - L
+    B = np.linalg.solve(K.T, (np.eye(m) + Y @ np.linalg.solve(E, Y.T)) @ np.linalg.inv(K))
+    assert np.allclose(B @ r, y3, rtol=0, atol=1e-10 * np.abs(y3).max())
+    assert np.allclose(B, B.T, atol=1e-10 * np.abs(B).max())
+    z, az = np.zeros(m), np.zeros(m)
+    rz = T._two_grid(m, mc, s["ptr"], s["mid"], s["col"], s["vs"], w.lzptr, w.lzcol,
+                     w.lzval, w.first, w.eoff, w.ev, r, z, az, np.zeros(m), np.zeros(m),
+                     np.zeros(mc))
+    assert np.allclose(z, y3, rtol=0, atol=1e-10 * np.abs(y3).max())
+    assert np.allclose(az, At @ y3, rtol=0, atol=1e-10 * np.abs(az).max())
+    assert abs(rz - r @ y3) <= 1e-10 * abs(rz)
