@@ -469,9 +469,9 @@ def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, c
     original diagonal; ``b`` the original right-hand side; ``x`` the warm start in
     original variables, overwritten with the solution; ``tol``, ``maxiter``), plus ``xy``
     (positions of the m rows' particles, m x 2, for the aggregates: in NumbaBackend.step
-    ``self.pos2[self.rows[:m]]``), ``l0``, ``work`` (a
-    `TwoLevelWork`), ``cells`` (side of an aggregate's cell, in l0) and ``min_rows``
-    (smaller systems go to `_pcg_sgs`, which is faster there).
+    ``self.pos2[self.rows[:m]]``), ``l0``, ``work`` (a `TwoLevelWork`), ``cells`` (side
+    of an aggregate's cell, in l0) and ``min_rows`` (smaller systems go to `_pcg_sgs`,
+    which is faster there).
 
     Stops on the original system's residual |b - A x| <= tol |b|, as `_pcg_sgs`.
     Returns (iterations, relative residual, ok)."""
