@@ -40,8 +40,8 @@ def _empty_pairs():
     return Pairs(z, z.copy(), f, f.copy(), f.copy())
 
 
-def _distances(x, y, i, j):
-    """dx, dy of r_j - r_i and r = sqrt(dx^2 + dy^2), the one formula every search uses.
+def _differences(x, y, i, j):
+    """dx, dy of r_j - r_i and dx^2 + dy^2.
 
     ``x``, ``y`` are the coordinates as contiguous 1-d arrays (gathers from them are
     several times faster than from the columns of an (N, 2) array).
@@ -50,7 +50,31 @@ def _distances(x, y, i, j):
     dx -= x.take(i)
     dy = y.take(j)
     dy -= y.take(i)
-    return dx, dy, np.sqrt(dx * dx + dy * dy)
+    r2 = dx * dx
+    r2 += dy * dy
+    return dx, dy, r2
+
+
+def _distances(x, y, i, j):
+    """dx, dy of r_j - r_i and r = sqrt(dx^2 + dy^2), the one formula every search uses."""
+    dx, dy, r2 = _differences(x, y, i, j)
+    return dx, dy, np.sqrt(r2, out=r2)
+
+
+def _within(r2, radius):
+    """Indices k with sqrt(r2_k) < radius, taking the square root of candidates only.
+
+    A pair whose r2 is not below radius^2 (1 + 1e-12) cannot have sqrt(r2) < radius
+    (the rounding of sqrt and of radius^2 is far smaller), so the exact test
+    sqrt(r2) < radius, the one every search uses, runs on the candidates only.
+    Returns (indices, their r)."""
+    k = np.flatnonzero(r2 < radius * radius * (1.0 + 1e-12))
+    r = np.sqrt(r2.take(k))
+    inside = r < radius
+    if not inside.all():
+        keep = np.flatnonzero(inside)
+        k, r = k.take(keep), r.take(keep)
+    return k, r
 
 
 def _columns(pos):
@@ -82,8 +106,7 @@ def _pair_indices(pos, radius, active):
     total = int(cnt.sum())
     ii = np.repeat(np.concatenate([a, a]), cnt)
     jj = np.arange(total) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)
-    _, _, r = _distances(*_columns(ps), ii, jj)
-    keep = np.flatnonzero(r < radius)
+    keep, _ = _within(_differences(*_columns(ps), ii, jj)[2], radius)
     back = idx[order]                   # sorted position -> index in pos
     gi = back.take(ii.take(keep))
     gj = back.take(jj.take(keep))
@@ -175,12 +198,11 @@ class NeighborCache:
             pre = np.flatnonzero(ref_pairs.r < reach)
             if len(pre) < len(i):
                 i, j = i.take(pre), j.take(pre)
-        dx, dy, r = _distances(x, y, i, j)
-        ok = r < radius
-        if not same_active:
-            ok &= active.take(i) & active.take(j)
-        k = np.flatnonzero(ok)
-        return Pairs(i.take(k), j.take(k), dx.take(k), dy.take(k), r.take(k))
+        dx, dy, r2 = _differences(x, y, i, j)
+        if not same_active:         # a pair with a particle gone idle is out
+            r2[~(active.take(i) & active.take(j))] = np.inf
+        k, r = _within(r2, radius)
+        return Pairs(i.take(k), j.take(k), dx.take(k), dy.take(k), r)
 
     def pairs(self, pos: np.ndarray, radius: float, active: np.ndarray | None = None) -> Pairs:
         pos = np.asarray(pos, dtype=float)
