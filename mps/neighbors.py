@@ -7,6 +7,7 @@ what the sums over j != i of the paper's equations reduce over.
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -180,13 +181,13 @@ class NeighborCache:
         within ``radius`` now (radius + twice the largest displacement of an active
         particle), or None when a particle now active was not active in ``ref``."""
         rx, ry, ract = ref[0], ref[1], ref[2]
-        if len(rx) != len(x) or np.any(active & ~ract):
+        if len(rx) != len(x) or (active > ract).any():     # active and not before
             return None
         ddx = x - rx
         ddy = y - ry
         d2 = ddx * ddx
         d2 += ddy * ddy
-        d = float(np.sqrt(np.max(d2, where=active, initial=0.0)))
+        d = math.sqrt(float(np.where(active, d2, 0.0).max())) if len(d2) else 0.0
         # a margin far above round-off in the distances keeps the test conservative
         return radius + 2.0 * d * (1.0 + 1e-9) + 1e-12 * radius
 
