@@ -643,10 +643,12 @@ class NumbaBackend:
     """The fast path; same interface and meaning as `mps.step.NumpyBackend`.
 
     ``skin`` (in l0) is the Verlet skin of the candidate list; ``rebuilds`` counts the
-    list builds (diagnostics)."""
+    list builds (diagnostics).  ``two_level`` solves systems of `mps.twolevel.MIN_ROWS`
+    rows or more with the two-level (coarse-grid) PCG of `mps.twolevel`, smaller ones
+    with `_pcg_sgs`; False: always `_pcg_sgs`."""
     name = "numba"
 
-    def __init__(self, scene, params, consts, skin=0.6):
+    def __init__(self, scene, params, consts, skin=0.6, two_level=True):
         self.params, self.c = params, consts
         g = np.asarray(scene.gravity_dir, dtype=float) * params.g
         self.gx, self.gy = float(g[0]), float(g[1])
@@ -684,6 +686,11 @@ class NumbaBackend:
         self._hist = 0
         self._last_p = None
         self.warm = 2   # 2: extrapolate 2 x^k - x^(k-1); 1: x^k; 0: the state's (clipped) P
+        # the two-level solver (mps.twolevel) for systems of MIN_ROWS rows or more
+        from .twolevel import TwoLevelWork, solve_twolevel   # (it builds on this module)
+        self.two_level = two_level
+        self.tlwork = TwoLevelWork()
+        self._solve_twolevel = solve_twolevel
 
     def _list_for(self, pos, kind, awake):
         """The candidate list, rebuilt at ``pos`` if it is missing or stale."""
@@ -748,11 +755,17 @@ class NumbaBackend:
                                 self._x2, np.ascontiguousarray(state.p, dtype=float),
                                 self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
                                 self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd)
-        w = self.work
-        iters, res, ok = _pcg_sgs(m, self.ptr, self.mid, self.col, self.vs, self.sq, self.dh,
-                                  self.b,
-                                  self.x, P.cg_tol, P.cg_maxiter, w[0], w[1], w[2], w[3], w[4],
-                                  w[5])
+        if self.two_level:
+            # Eq. (8) unchanged, solved faster: CG with a coarse-grid (two-level) cycle;
+            # it hands small systems (m < MIN_ROWS) to the same _pcg_sgs as below
+            iters, res, ok = self._solve_twolevel(
+                m, self.ptr, self.mid, self.col, self.vs, self.sq, self.b, self.x,
+                pos2[self.rows[:m]], P.l0, P.cg_tol, P.cg_maxiter, self.tlwork)
+        else:
+            w = self.work
+            iters, res, ok = _pcg_sgs(m, self.ptr, self.mid, self.col, self.vs, self.sq,
+                                      self.dh, self.b, self.x, P.cg_tol, P.cg_maxiter, w[0],
+                                      w[1], w[2], w[3], w[4], w[5])
         if not ok:
             raise PressureSolveError(
                 f"pressure solve did not converge: relative residual {res:.3e} after "
