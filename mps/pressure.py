@@ -1,9 +1,11 @@
 """Eq. (8): the pressure Poisson equation and everything the textbook does around it.
 
 Free-surface detection, the Dirichlet-connectivity check, assembly of the sparse system
-for inner particles, a Jacobi-preconditioned conjugate-gradient solver (warm-started), a
-dense direct solve (the oracle for tests and small teaching cases), negative-pressure
-clipping, and the neighbourhood minimum pressure P-hat used by the gradient (3).
+for inner particles, a Jacobi-preconditioned conjugate-gradient solver (warm-started;
+`NumpyBackend` adds a coarse-grid correction, `CoarseCorrection`, for fewer iterations
+to the same tolerance), a dense direct solve (the oracle for tests and small teaching
+cases), negative-pressure clipping, and the neighbourhood minimum pressure P-hat used by
+the gradient (3).
 
 Sign convention (the textbook's): the rows are  -<lap P>_i / rho + c/dt^2 P_i = b_i  with
 b_i = gamma/dt^2 (n*_i - n0)/n0, i.e. <lap P> = -gamma rho/dt^2 (n* - n0)/n0, Eq. (8) with
