@@ -43,6 +43,7 @@ import platform
 import sys
 import time
 import tracemalloc
+import types
 
 import numpy as np
 
@@ -80,7 +81,12 @@ def _instrumented(textbook=False):
     orig_make, orig_pairs = simulate.make_backend, step_mod.neighbor_pairs
 
     def make(*a, **k):
-        s = _TimedStepper(orig_make(*a, **k))
+        inner = orig_make(*a, **k)
+        if textbook:
+            # the numpy backend keeps a Verlet neighbour cache; the textbook searches all
+            # pairs afresh at every use
+            inner.neighbors = types.SimpleNamespace(pairs=brute_force_pairs)
+        s = _TimedStepper(inner)
         box.append(s)
         return s
     simulate.make_backend = make
@@ -457,9 +463,13 @@ def scaling(runs):
                         key=lambda r: r["n_particles"])
             if len(rs) >= 2:
                 ms = [r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"]) for r in rs]
+                # walls and dummies grow like 1/l0, the water like 1/l0^2: the exponent
+                # against the fluid count says how the work grows per particle of water
                 out[f"{case}/{b}"] = dict(
                     n=[r["n_particles"] for r in rs], engine_cpu_ms_per_step=ms,
-                    exponent=fit_exponent([r["n_particles"] for r in rs], ms))
+                    n_fluid=[r["n_fluid"] for r in rs],
+                    exponent=fit_exponent([r["n_particles"] for r in rs], ms),
+                    exponent_fluid=fit_exponent([r["n_fluid"] for r in rs], ms))
     return out
 
 
@@ -498,6 +508,9 @@ def targets(runs, scal):
           f"<= 1.2"] = fit_exponent([r["n_particles"] for r in s],
                                      [r.get("engine_cpu_ms_per_step",
                                             r["engine_ms_per_step"]) for r in s])
+        t["time/step exponent against the fluid count, same runs"] = fit_exponent(
+            [r["n_fluid"] for r in s],
+            [r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"]) for r in s])
     rat = [x for x in ratios(runs) if x["slow"] == "numpy"]
     if rat:
         t["numpy/numba engine CPU time per step, max over sizes, <= 8"] = \
@@ -566,7 +579,9 @@ def markdown(report):
         lines.append(f"- {case} ({ERROR_LABEL[case]}): {txt}")
     lines += ["", "## Scaling (engine CPU time per step ~ N^k)", ""]
     for k, v in report["scaling"].items():
-        lines.append(f"- {k}: k = {v['exponent']:.2f} over N = {v['n'][0]}..{v['n'][-1]}")
+        lines.append(f"- {k}: k = {v['exponent']:.2f} over N = {v['n'][0]}..{v['n'][-1]}; "
+                     f"against the fluid count k = {v['exponent_fluid']:.2f} over "
+                     f"{v['n_fluid'][0]}..{v['n_fluid'][-1]}")
     if report["targets"]:
         lines += ["", "## Targets", ""]
         for k, v in report["targets"].items():

@@ -80,3 +80,28 @@ def test_quick_bench_writes_table_json_and_plots(tmp_path):
     for name in ("work_precision.png", "scaling.png"):
         data = (out / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
+
+
+def test_textbook_mode_searches_all_pairs_and_solves_densely(monkeypatch):
+    """The baseline must stay the textbook's: every neighbour search by all pairs (not the
+    numpy backend's Verlet cache) and a dense direct solve."""
+    import mps.neighbors as nb
+    import mps.pressure as ppe
+    from mps.bench import _run
+    from mps.scenes.tank import dam_break
+    calls = {"pairs": 0, "dense": 0}
+    orig_pairs, orig_dense = nb.brute_force_pairs, ppe.solve_dense
+
+    def counted_pairs(*a, **k):
+        calls["pairs"] += 1
+        return orig_pairs(*a, **k)
+
+    def counted_dense(*a, **k):
+        calls["dense"] += 1
+        return orig_dense(*a, **k)
+    monkeypatch.setattr(nb, "brute_force_pairs", counted_pairs)
+    monkeypatch.setattr(ppe, "solve_dense", counted_dense)
+    sc = dam_break("textbook", l0=0.05)
+    _run(sc, 2 * sc.params.dt, "textbook", snapshot_interval=1.0)
+    assert calls["pairs"] >= 2 * 3          # three searches a step
+    assert calls["dense"] == 2
