@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .errors import PressureSolveError
 from .pressure import NO_EQUATION, SURFACE, INNER
@@ -191,52 +191,54 @@ def _moved(pos, ref, awake, lim2, ghost_at_build):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out, vel_out):
     """Stages 1-2: a = nu <lap u> + g (6) over every awake neighbour; u* = u + dt a;
-    r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap)."""
+    r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap).  Rows in parallel
+    (each row's sum in a fixed order: the result does not depend on the threads)."""
     n = pos.shape[0]
     re2 = re * re
-    for i in range(n):
+    for i in prange(n):
         if kind[i] != FLUID:
             pos_out[i, 0] = pos[i, 0]
             pos_out[i, 1] = pos[i, 1]
             vel_out[i, 0] = vel[i, 0]
             vel_out[i, 1] = vel[i, 1]
-            continue
-        ax = 0.0
-        ay = 0.0
-        x = pos[i, 0]
-        y = pos[i, 1]
-        vix = vel[i, 0]
-        viy = vel[i, 1]
-        for q in range(coff[i], coff[i + 1]):
-            j = cand[q]
-            dx = pos[j, 0] - x
-            dy = pos[j, 1] - y
-            d2 = dx * dx + dy * dy
-            # branch-free: w = 0 outside re or for a sleeping j (adding +0.0 is exact)
-            inside = awake[j] & (d2 < re2)
-            w = (re / np.sqrt(d2) - 1.0) if inside else 0.0
-            ax += (vel[j, 0] - vix) * w
-            ay += (vel[j, 1] - viy) * w
-        ux = vel[i, 0] + dt * (coef * ax + gx)
-        uy = vel[i, 1] + dt * (coef * ay + gy)
-        vel_out[i, 0] = ux
-        vel_out[i, 1] = uy
-        pos_out[i, 0] = pos[i, 0] + dt * ux
-        pos_out[i, 1] = pos[i, 1] + dt * uy
+        else:
+            ax = 0.0
+            ay = 0.0
+            x = pos[i, 0]
+            y = pos[i, 1]
+            vix = vel[i, 0]
+            viy = vel[i, 1]
+            for q in range(coff[i], coff[i + 1]):
+                j = cand[q]
+                dx = pos[j, 0] - x
+                dy = pos[j, 1] - y
+                d2 = dx * dx + dy * dy
+                # branch-free: w = 0 outside re or for a sleeping j (adding +0.0 is exact)
+                inside = awake[j] & (d2 < re2)
+                w = (re / np.sqrt(d2) - 1.0) if inside else 0.0
+                ax += (vel[j, 0] - vix) * w
+                ay += (vel[j, 1] - viy) * w
+            ux = vel[i, 0] + dt * (coef * ax + gx)
+            uy = vel[i, 1] + dt * (coef * ay + gy)
+            vel_out[i, 0] = ux
+            vel_out[i, 1] = uy
+            pos_out[i, 0] = pos[i, 0] + dt * ux
+            pos_out[i, 1] = pos[i, 1] + dt * uy
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out):
     """Stage 3: remove the approaching normal velocity of pairs closer than ``dcol``.
 
     As in the textbook (and `mps.step.collision`): i's neighbours in index order (the
-    candidate rows are sorted), u_i updated as it goes, u_j read from before the stage."""
+    candidate rows are sorted), u_i updated as it goes, u_j read from before the stage.
+    Rows in parallel: a row writes only its own particle and reads the stage's input."""
     n = pos.shape[0]
     d2col = dcol * dcol
-    for i in range(n):
+    for i in prange(n):
         vx = vel[i, 0]
         vy = vel[i, 1]
         if kind[i] == FLUID:
@@ -264,17 +266,20 @@ def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out)
         pos_out[i, 1] = pos[i, 1] + (vy - vel[i, 1]) * dt
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, beta, mixed,
-                        gamma, mw, dt, off, offn, nbr, inv, tmpj, tmpd, n_out, bc, b_all):
+                        gamma, mw, dt, offn, end, nbr, inv, n_out, bc, b_all):
     """Stages 4-6 with the neighbour filter they need, in one pass over the particles.
 
-    Neighbours within ``radius`` at ``pos`` among awake particles (CSR, ``inv`` = 1/r):
-    row i holds first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the
-    others up to ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Dummies
-    get empty rows: nothing is computed *for* a dummy, it only appears as a neighbour.
-    The inner loop is branch-free (the distance tests are unpredictable; a mispredicted
-    branch costs more than a sqrt).
+    Neighbours within ``radius`` at ``pos`` among awake particles (``inv`` = 1/r), each
+    row in the room of its candidate row: from ``coff[i]`` first the neighbours closer
+    than ``re_n`` (up to ``offn[i]``), then the others up to ``radius`` (up to
+    ``end[i]``), each group in index order.  Dummies get empty rows: nothing is computed
+    *for* a dummy, it only appears as a neighbour.  The inner loop is branch-free (the
+    distance tests are unpredictable; a mispredicted branch costs more than a sqrt): near
+    ones are written from the front, the others from the back of the room, then moved
+    behind the near ones.  Rows in parallel (each in its own room, its sums in a fixed
+    order: the result does not depend on the threads).
 
     Then n*_i = sum w(r_ij) within re_n over awake j (dummies included); the boundary
     class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga mix with
@@ -282,19 +287,17 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
     Returns (n_surface, n_inner, n_fluid_inner)."""
     n = pos.shape[0]
     r2 = radius * radius
-    kn = 0
-    off[0] = 0
-    ns = 0
-    ni = 0
-    nfi = 0
-    for i in range(n):
+    for i in prange(n):
         s = 0.0
         ki = kind[i]
+        c0 = coff[i]
+        c1 = coff[i + 1]
+        kn = c0
         if awake[i] and ki != DUMMY:
             x = pos[i, 0]
             y = pos[i, 1]
-            kf = 0
-            for q in range(coff[i], coff[i + 1]):
+            kf = c1
+            for q in range(c0, c1):
                 j = cand[q]
                 dx = pos[j, 0] - x
                 dy = pos[j, 1] - y
@@ -302,38 +305,43 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
                 r = np.sqrt(d2)
                 inside = awake[j] & (d2 < r2)
                 near = inside & (r < re_n)
+                far = inside & (~near)
                 ir = 1.0 / r
+                # at least one free slot lies in [kn, kf): both writes land in free room
                 nbr[kn] = j
                 inv[kn] = ir
+                nbr[kf - 1] = j
+                inv[kf - 1] = ir
                 kn += near
+                kf -= far
                 s += (re_n * ir - 1.0) if near else 0.0
-                tmpj[kf] = j
-                tmpd[kf] = ir
-                kf += inside & (~near)
+            nfar = c1 - kf
+            # the far group sits reversed at the back: move it behind the near ones
+            for t in range(nfar):
+                nbr[kn + t] = nbr[kf + t]
+                inv[kn + t] = inv[kf + t]
+            for t in range(nfar // 2):
+                u = kn + t
+                v = kn + nfar - 1 - t
+                tj = nbr[u]
+                nbr[u] = nbr[v]
+                nbr[v] = tj
+                td = inv[u]
+                inv[u] = inv[v]
+                inv[v] = td
             offn[i] = kn
-            for q in range(kf):
-                nbr[kn] = tmpj[q]
-                inv[kn] = tmpd[q]
-                kn += 1
+            end[i] = kn + nfar
         else:
-            offn[i] = kn
-        off[i + 1] = kn
+            offn[i] = c0
+            end[i] = c0
         n_out[i] = s
         if awake[i] and (ki == FLUID or ki == WALL):
-            if s < beta * n0:
-                bc[i] = SURFACE
-                ns += 1
-            else:
-                bc[i] = INNER
-                ni += 1
-                if ki == FLUID:
-                    nfi += 1
+            bc[i] = SURFACE if s < beta * n0 else INNER
         elif ki == WALL:
             # an idle wall (out of every loop): n* = 0 < beta n0, a free-surface particle
             # as in `mps.pressure.classify`; it has no neighbours, so it changes nothing
             # but the count
             bc[i] = SURFACE
-            ns += 1
         else:
             bc[i] = NO_EQUATION
         if mixed:
@@ -341,7 +349,7 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
             if ki != DUMMY:
                 uix = vel[i, 0] if ki == FLUID else 0.0
                 uiy = vel[i, 1] if ki == FLUID else 0.0
-                for q in range(off[i], offn[i]):
+                for q in range(c0, offn[i]):
                     j = nbr[q]
                     if kind[j] != DUMMY:
                         ir = inv[q]
@@ -354,12 +362,22 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
             b_all[i] = -(1.0 - mw) * div / dt + mw * (s - n0) / (n0 * dt * dt)
         else:
             b_all[i] = gamma / (dt * dt) * (s - n0) / n0
+    ns = 0
+    ni = 0
+    nfi = 0
+    for i in range(n):
+        if bc[i] == SURFACE:
+            ns += 1
+        elif bc[i] == INNER:
+            ni += 1
+            if kind[i] == FLUID:
+                nfi += 1
     return ns, ni, nfi
 
 
 @njit(cache=True)
-def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
-              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
+def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all,
+              warm, x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
     with the Dirichlet-connectivity search of stage 8 (``conn`` by row),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
@@ -390,7 +408,7 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
         mid[k] = -1
         nu = 0
         seed = False
-        for q in range(off[i], off[i + 1]):
+        for q in range(off[i], end[i]):
             j = nbr[q]
             if kind[j] == DUMMY:
                 continue
@@ -565,7 +583,7 @@ def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s
     return it, res, ok
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
             xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
     """Stages 9b-11 in one pass: P from the solution (negative values clipped, 0 off the
@@ -573,7 +591,8 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
     P-hat_i = min(P_i, P_j) over non-dummy awake j within re_n; grad P by (3) with
     (P_j - P-hat_i) over non-dummy j within re_n; u = u* - dt/rho grad P,
     r = r* - dt^2/rho grad P (fluid; ``coef`` = d/(n0 rho)); then fluid outside the
-    domain becomes ghost (P = 0).  Reads r*, u*, writes new arrays.
+    domain becomes ghost (P = 0).  Reads r*, u*, writes new arrays; the P-hat and
+    gradient rows run in parallel (each its own particle, fixed order).
     Returns (outflow count, max |u| over fluid that stayed)."""
     n = pos.shape[0]
     for i in range(n):
@@ -588,7 +607,7 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
         pm[i] = np.inf if kind[i] == DUMMY else p[i]
     out = 0
     umax2 = 0.0
-    for i in range(n):
+    for i in prange(n):
         ki = kind[i]
         if not awake[i] or ki == DUMMY:
             phat[i] = 0.0
@@ -597,31 +616,23 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
             for q in range(off[i], offn[i]):
                 mn = min(mn, pm[nbr[q]])
             phat[i] = mn
-        if ki != FLUID:
-            vel_out[i, 0] = vel[i, 0]
-            vel_out[i, 1] = vel[i, 1]
-            pos_out[i, 0] = pos[i, 0]
-            pos_out[i, 1] = pos[i, 1]
-            continue
         gx = 0.0
         gy = 0.0
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        ph = phat[i]
-        for q in range(off[i], offn[i]):
-            j = nbr[q]
-            ir = inv[q]
-            f = ((p[j] - ph) * ir * ir * (re_n * ir - 1.0)) if kind[j] != DUMMY else 0.0
-            gx += f * (pos[j, 0] - xi)
-            gy += f * (pos[j, 1] - yi)
-        ux = vel[i, 0] - dt * coef * gx
-        uy = vel[i, 1] - dt * coef * gy
-        px = pos[i, 0] - dt * dt * coef * gx
-        py = pos[i, 1] - dt * dt * coef * gy
-        vel_out[i, 0] = ux
-        vel_out[i, 1] = uy
-        pos_out[i, 0] = px
-        pos_out[i, 1] = py
+        if ki == FLUID:
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            ph = phat[i]
+            for q in range(off[i], offn[i]):
+                j = nbr[q]
+                ir = inv[q]
+                f = ((p[j] - ph) * ir * ir * (re_n * ir - 1.0)) if kind[j] != DUMMY else 0.0
+                gx += f * (pos[j, 0] - xi)
+                gy += f * (pos[j, 1] - yi)
+        # non-fluid: gx = gy = 0, so they keep r* and u* (walls and dummies do not move)
+        vel_out[i, 0] = vel[i, 0] - dt * coef * gx
+        vel_out[i, 1] = vel[i, 1] - dt * coef * gy
+        pos_out[i, 0] = pos[i, 0] - dt * dt * coef * gx
+        pos_out[i, 1] = pos[i, 1] - dt * dt * coef * gy
     # stage 11 after every gradient is taken (they read P of the particles leaving)
     for i in range(n):
         if kind[i] != FLUID:
@@ -671,8 +682,8 @@ class NumbaBackend:
         self.mid = np.empty(n, np.int64)
         self.sq, self.dh, self.b, self.x = f(), f(), f(), f()
         self.work = [f() for _ in range(6)]
-        self.off = np.empty(n + 1, np.int64)
         self.offn = np.empty(n, np.int64)
+        self.end = np.empty(n, np.int64)
         self.pm = f()
         self.tmpj = np.empty(4096, np.int64)
         self.tmpd = np.empty(4096)
@@ -738,18 +749,18 @@ class NumbaBackend:
                    dt, pos2, vel2)
         # 4-10 at r**
         coff, cand = self._list_for(pos2, kind, awake)
-        off, offn, nbr, inv = self.off, self.offn, self.nbr, self.inv
+        off, offn, end, nbr, inv = coff, self.offn, self.end, self.nbr, self.inv
         mixed = P.source == "mixed"
         n_surface, n_inner, n_fluid_inner = _neighbours_density(
             pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta, mixed,
-            P.gamma, P.mixed_weight, dt, off, offn, nbr, inv, self.tmpj, self.tmpd,
-            self.n_star, self.bc, self.b_all)
+            P.gamma, P.mixed_weight, dt, offn, end, nbr, inv, self.n_star, self.bc,
+            self.b_all)
         a_coef = 2 * DIM / (C.n0_lap * C.lambda0) / P.rho
         own = self._last_p is not None and state.p is self._last_p
         if not own:
             self._hist = 0
         warm = min(self.warm, self._hist)       # 2: 2 x^k - x^(k-1); 1: x^k; 0: state's P
-        m, n_unconn = _assemble(self.bc, kind, off, nbr, inv, self.conn, self.queue,
+        m, n_unconn = _assemble(self.bc, kind, off, end, nbr, inv, self.conn, self.queue,
                                 P.re_lap, a_coef,
                                 P.compressibility / (dt * dt), self.b_all, warm, self._x1,
                                 self._x2, np.ascontiguousarray(state.p, dtype=float),
