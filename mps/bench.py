@@ -62,12 +62,12 @@ class _TimedStepper:
         self.cpu = 0.0
 
     def step(self, state, dt):
-        t, c = time.perf_counter(), time.thread_time()
+        t, c = time.perf_counter(), time.process_time()
         try:
             return self.inner.step(state, dt)
         finally:
             self.seconds += time.perf_counter() - t
-            self.cpu += time.thread_time() - c
+            self.cpu += time.process_time() - c
             self.calls += 1
 
 
@@ -549,7 +549,8 @@ def markdown(report):
              f", after {report['machine']['load_after']}; numba compile "
              f"{report['compile_seconds']:.1f} s (excluded).", "",
              "wall = whole run (gauges, checks); engine = inside the backend's step; engine CPU "
-             "= the same as thread CPU time (robust to other processes' load). "
+             "= the same as CPU time of the process, all its threads (robust to other "
+             "processes' load; with 2 numba threads it can exceed the engine's wall time). "
              "Peak MB: tracemalloc on a short separate run (numpy allocations only).", "",
              "| case | variant | backend | l0 [m] | N | cg_tol | steps | wall [s] | ms/step "
              "(wall) | ms/step (engine) | ms/step (engine CPU) | particle-steps/s | CG it/step "
@@ -650,7 +651,7 @@ def _load():
         return float("nan")
 
 
-def bench(mode="quick", out="bench-out", threads=1, backends=("numba", "numpy")):
+def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy")):
     """Run the benchmark of ``mode`` and write its files to ``out``; returns the report."""
     if mode not in GRIDS:
         raise ValueError(f"mode={mode!r} is not known; mode must be one of {', '.join(GRIDS)}")
@@ -708,7 +709,7 @@ def main(args):
     if getattr(args, "quick", False) and getattr(args, "full", False):
         raise ValueError("--quick and --full exclude each other; give at most one")
     out = args.out or "bench-out"
-    threads = getattr(args, "threads", 1)
+    threads = getattr(args, "threads", None)
     if threads is not None and (threads < 1 or threads > 256):
         raise ValueError(f"threads={threads} is out of range; threads must be in [1, 256]")
     rep = bench(mode, out, threads=threads)
