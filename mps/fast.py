@@ -375,11 +375,12 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
     return ns, ni, nfi
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all,
-              warm, x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
+              warm, x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, nlo, nup):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
-    with the Dirichlet-connectivity search of stage 8 (``conn`` by row),
+    with the Dirichlet-connectivity search of stage 8 (``conn`` by row; serial), the rows
+    themselves in parallel (each in its own slice, fixed order),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
     first in each row, then the upper ones; ``mid[k]`` splits them.
 
@@ -398,43 +399,27 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
             m += 1
         else:
             local[i] = -1
-    n_unconn = 0
-    p = 0
-    ptr[0] = 0
-    tail = 0
-    for k in range(m):
+    # rows in parallel: first the diagonal, the seeds and the row lengths ...
+    for k in prange(m):
         i = rows[k]
         d = 0.0
-        mid[k] = -1
+        nl = 0
         nu = 0
         seed = False
         for q in range(off[i], end[i]):
             j = nbr[q]
-            if kind[j] == DUMMY:
-                continue
-            c = a_coef * (re_lap * inv[q] - 1.0)
-            d += c
-            seed |= bc[j] == SURFACE
-            if bc[j] == INNER:
-                if j < i:
-                    col[p] = local[j]
-                    vs[p] = c
-                    p += 1
-                else:
-                    tj[nu] = local[j]
-                    tv[nu] = c
-                    nu += 1
-        mid[k] = p
-        for q in range(nu):
-            col[p] = tj[q]
-            vs[p] = tv[q]
-            p += 1
+            if kind[j] != DUMMY:
+                d += a_coef * (re_lap * inv[q] - 1.0)
+                seed |= bc[j] == SURFACE
+                if bc[j] == INNER:
+                    if j < i:
+                        nl += 1
+                    else:
+                        nu += 1
         dh[k] = d + diag_add
         conn[k] = seed
-        if seed:
-            queue[tail] = k
-            tail += 1
-        ptr[k + 1] = p
+        nlo[k] = nl
+        nup[k] = nu
         b[k] = b_all[i]
         if warm == 2:
             x[k] = 2.0 * x1[i] - x2[i]
@@ -442,9 +427,35 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
             x[k] = x1[i]
         else:
             x[k] = p_state[i]
+    ptr[0] = 0
+    for k in range(m):
+        mid[k] = ptr[k] + nlo[k]
+        ptr[k + 1] = mid[k] + nup[k]
+    # ... then the entries, each row in its own slice (scan order in each half)
+    for k in prange(m):
+        i = rows[k]
+        pl = ptr[k]
+        pu = mid[k]
+        for q in range(off[i], end[i]):
+            j = nbr[q]
+            if kind[j] != DUMMY and bc[j] == INNER:
+                c = a_coef * (re_lap * inv[q] - 1.0)
+                if j < i:
+                    col[pl] = local[j]
+                    vs[pl] = c
+                    pl += 1
+                else:
+                    col[pu] = local[j]
+                    vs[pu] = c
+                    pu += 1
     # stage 8: rows connected to a Dirichlet (free-surface) particle through inner
     # neighbours; the seeds are the rows with a surface neighbour, the search runs on
     # the matrix's own graph.  An unconnected row's diagonal is doubled.
+    tail = 0
+    for k in range(m):
+        if conn[k]:
+            queue[tail] = k
+            tail += 1
     head = 0
     while head < tail:
         k = queue[head]
@@ -455,6 +466,7 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
                 conn[c] = True
                 queue[tail] = c
                 tail += 1
+    n_unconn = 0
     for k in range(m):
         if not conn[k]:
             dh[k] *= 2.0
@@ -462,10 +474,10 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
     # symmetric Gauss-Seidel: the preconditioner's diagonal is A's own (dh = 1 after
     # scaling).  DIC (incomplete-Cholesky diagonal) was measured: 3% fewer iterations for
     # one extra half sweep, no net gain.
-    for k in range(m):
+    for k in prange(m):
         sq[k] = np.sqrt(dh[k])
         dh[k] = 1.0
-    for k in range(m):
+    for k in prange(m):
         for q in range(ptr[k], ptr[k + 1]):
             vs[q] = vs[q] * (1.0 / (sq[k] * sq[col[q]]))
     return m, n_unconn
@@ -685,8 +697,8 @@ class NumbaBackend:
         self.offn = np.empty(n, np.int64)
         self.end = np.empty(n, np.int64)
         self.pm = f()
-        self.tmpj = np.empty(4096, np.int64)
-        self.tmpd = np.empty(4096)
+        self.nlo = np.empty(n, np.int64)      # lower / upper entries of each matrix row
+        self.nup = np.empty(n, np.int64)
         self._cap = -1
         self._coff = None
         self._ref = np.empty((n, 2))
@@ -713,10 +725,6 @@ class NumbaBackend:
             self._ghost[:] = kind == GHOST
             self.rebuilds += 1
             cap = len(self._cand)
-            width = int(np.max(np.diff(self._coff))) if len(self._coff) > 1 else 0
-            if width > len(self.tmpj):
-                self.tmpj = np.empty(2 * width, np.int64)
-                self.tmpd = np.empty(2 * width)
             if cap > self._cap:
                 self._cap = int(cap * 1.25) + 16
                 self.nbr = np.empty(self._cap, np.int64)
@@ -765,7 +773,7 @@ class NumbaBackend:
                                 P.compressibility / (dt * dt), self.b_all, warm, self._x1,
                                 self._x2, np.ascontiguousarray(state.p, dtype=float),
                                 self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
-                                self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd)
+                                self.sq, self.dh, self.b, self.x, self.nlo, self.nup)
         if self.two_level:
             # Eq. (8) unchanged, solved faster: CG with a coarse-grid (two-level) cycle;
             # it hands small systems (m < MIN_ROWS) to the same _pcg_sgs as below
