@@ -375,10 +375,19 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
                       snapshot_interval=1.0)
             rec["peak_mb"] = _peak_memory_mb(sc, b, steps=5)
     if G["targets"] and fast == "numba":
-        for name, sc in (("target class scene 3 s", class_scene()),
-                         ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
-            add("target", name, "numba", sc, 3.0, lambda r, sc=sc: _weir_measures(sc, r),
-                snapshot_interval=0.75)
+        import numba
+        threads = numba.get_num_threads()
+        most = numba.config.NUMBA_NUM_THREADS
+        # the benchmark's own thread count, then (if it was one and there are more) every
+        # core of the machine: the kernels give bit-identical results for any count
+        for k in ([threads] + ([most] if most > threads else [])):
+            numba.set_num_threads(k)
+            tag = "" if k == threads else f" ({k} threads)"
+            for name, sc in (("target class scene 3 s", class_scene()),
+                             ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
+                add("target", name + tag, "numba", sc, 3.0,
+                    lambda r, sc=sc: _weir_measures(sc, r), snapshot_interval=0.75)
+        numba.set_num_threads(threads)
     return runs, compile_s
 
 
@@ -494,12 +503,17 @@ def ratios(runs):
 def targets(runs, scal):
     t = {}
     for r in runs:
-        if r["variant"] == "target class scene 3 s":
-            t["class scene 3 s wall <= 1.5 s"] = r["wall_s"]
-        if r["variant"] == "target paper l0=0.02 3 s":
-            t["paper l0=0.02 3 s wall <= 10 s"] = r["wall_s"]
-            t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall)"] = r["particle_steps_per_s"]
-            t["particle-steps/s at >= 3000 particles >= 1.5e6 (engine)"] = \
+        v = r["variant"]
+        if not v.startswith("target "):
+            continue
+        tag = v[v.index(" ("):] if " (" in v else ""
+        if v.startswith("target class scene 3 s"):
+            t[f"class scene 3 s wall <= 1.5 s{tag}"] = r["wall_s"]
+        if v.startswith("target paper l0=0.02 3 s"):
+            t[f"paper l0=0.02 3 s wall <= 10 s{tag}"] = r["wall_s"]
+            t[f"particle-steps/s at >= 3000 particles >= 1.5e6 (wall){tag}"] = \
+                r["particle_steps_per_s"]
+            t[f"particle-steps/s at >= 3000 particles >= 1.5e6 (engine){tag}"] = \
                 r["engine_particle_steps_per_s"]
     s = [r for r in runs if r["case"] == "scaling" and r["backend"] == "numba"]
     s = [r for r in s if 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9]
@@ -651,7 +665,7 @@ def _load():
         return float("nan")
 
 
-def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy")):
+def bench(mode="quick", out="bench-out", threads=1, backends=("numba", "numpy")):
     """Run the benchmark of ``mode`` and write its files to ``out``; returns the report."""
     if mode not in GRIDS:
         raise ValueError(f"mode={mode!r} is not known; mode must be one of {', '.join(GRIDS)}")
@@ -709,7 +723,7 @@ def main(args):
     if getattr(args, "quick", False) and getattr(args, "full", False):
         raise ValueError("--quick and --full exclude each other; give at most one")
     out = args.out or "bench-out"
-    threads = getattr(args, "threads", None)
+    threads = getattr(args, "threads", 1)
     if threads is not None and (threads < 1 or threads > 256):
         raise ValueError(f"threads={threads} is out of range; threads must be in [1, 256]")
     rep = bench(mode, out, threads=threads)

@@ -197,9 +197,9 @@ def build_parser():
     p.add_argument("--quick", action="store_true")
     p.add_argument("--full", action="store_true")
     p.add_argument("--out", default=None)
-    p.add_argument("--threads", type=int, default=None,
-                   help="numba threads (default: numba's own, every CPU unless "
-                        "NUMBA_NUM_THREADS says otherwise; 1: one core)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="numba threads (default 1: one core, the robust measure on a "
+                        "shared machine; --full also times the targets on every core)")
     p.set_defaults(builder=None)
     from . import cli_extra
     cli_extra.register(sub)
