@@ -23,6 +23,10 @@ class FrontGauge:
         self._v = []
 
     def record(self, t, state):
+        if loop_kernels.AVAILABLE:
+            nf, xmax = loop_kernels.front(state.pos, state.kind)
+            self._v.append(float(xmax) + 0.5 * self.l0 - self.face_x if nf else 0.0)
+            return
         fluid = state.kind == FLUID
         x = state.pos[fluid, 0]
         self._v.append(float(x.max()) + 0.5 * self.l0 - self.face_x if len(x) else 0.0)

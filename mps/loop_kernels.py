@@ -90,6 +90,18 @@ def _totals(pos, vel, kind, gx, gy):
     return nf, ng, v2, rg
 
 
+def _front(pos, kind):
+    """(number of fluid particles, largest x among them)."""
+    nf = 0
+    xmax = -np.inf
+    for i in range(kind.shape[0]):
+        if kind[i] == FLUID:
+            nf += 1
+            if pos[i, 0] > xmax:
+                xmax = pos[i, 0]
+    return nf, xmax
+
+
 def _crossings(x, prev_x, prev_fluid, kind, u, sections, half, count, usum):
     """For each section X: net number of particles that were fluid at the previous
     record and crossed X downstream (``count``), and the sum of u_x over fluid particles
@@ -120,5 +132,6 @@ if AVAILABLE:
     step_checks = njit(cache=True)(_step_checks)
     totals = njit(cache=True)(_totals)
     crossings = njit(cache=True)(_crossings)
+    front = njit(cache=True)(_front)
 else:                                    # pragma: no cover
-    step_checks = totals = crossings = None
+    step_checks = totals = crossings = front = None

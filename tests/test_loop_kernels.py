@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mps import loop_kernels
-from mps.gauges import Totals
+from mps.gauges import Totals, FrontGauge
 from mps.hydrograph import HydrographGauge
 from mps.scene import FLUID, WALL, DUMMY, GHOST
 from mps.simulate import _first_bad, _through_wall
@@ -89,16 +89,20 @@ def _run_gauges(monkeypatch, compiled):
     st = _state(rng, 600)
     tot = Totals(0.02, 1000.0, (0.0, -9.8))
     hyd = HydrographGauge([0.5, 1.5, 2.5], 0.02, 0.2)
+    front = FrontGauge(0.1, 0.02)
     t = 0.0
     for k in range(60):
         tot.record(t, st)
         hyd.record(t, st)
+        front.record(t, st)
         st = State(st.pos + 0.02 * rng.normal(size=st.pos.shape) + [0.01, 0.0], st.vel * 0.99,
                    st.p, st.kind.copy())
         if k == 20:
             st.kind[np.flatnonzero(st.kind == FLUID)[:30]] = GHOST
+        if k == 50:
+            st.kind[st.kind == FLUID] = GHOST        # no water left: the front reads 0
         t += 0.003
-    return tot.series(), hyd.extra()
+    return {**tot.series(), **front.series()}, hyd.extra()
 
 
 def test_gauges_agree_with_numpy(monkeypatch):
@@ -108,6 +112,7 @@ def test_gauges_agree_with_numpy(monkeypatch):
         assert np.array_equal(s_np[key], s_c[key])
     for key in ("kinetic_energy", "potential_energy"):
         np.testing.assert_allclose(s_c[key], s_np[key], rtol=1e-12)
+    assert np.array_equal(s_np["front"], s_c["front"]) and s_c["front"][-1] == 0.0
     assert np.array_equal(h_np["q_crossings"], h_c["q_crossings"])
     assert np.abs(h_np["q_crossings"]).sum() > 0          # something did cross
     np.testing.assert_allclose(h_c["q_velocity"], h_np["q_velocity"], rtol=1e-12, atol=1e-15)
