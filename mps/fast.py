@@ -517,6 +517,20 @@ def _true_norm(m, ptr, mid, col, vs, sq, rh):
 
 
 @njit(cache=True)
+def _rhs_norm(m, b, x):
+    """|b| of a system of ``m`` rows; for m = 0 or b = 0 the solution x = 0 is written
+    and 0 returned (nothing to iterate)."""
+    bnorm = 0.0
+    for k in range(m):
+        bnorm += b[k] * b[k]
+    bnorm = np.sqrt(bnorm)
+    if bnorm == 0.0:
+        for k in range(m):
+            x[k] = 0.0
+    return bnorm
+
+
+@njit(cache=True)
 def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s):
     """Stage 9: A x = b by CG preconditioned with symmetric Gauss-Seidel, split form with
     Eisenstat's trick, warm-started from ``x`` (overwritten with the solution).
@@ -525,15 +539,8 @@ def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s
     CG runs on K^-1 A~ K^-T (applied as t = K^-T w; t + K^-1 (w - t)), whose residual
     maps back to the original one by r = D^1/2 K r^.  It stops when |r| <= tol |b|, the
     criterion of the reference solver.  Returns (iterations, relative residual, ok)."""
-    if m == 0:
-        return 0, 0.0, True
-    bnorm = 0.0
-    for k in range(m):
-        bnorm += b[k] * b[k]
-    bnorm = np.sqrt(bnorm)
+    bnorm = _rhs_norm(m, b, x)
     if bnorm == 0.0:
-        for k in range(m):
-            x[k] = 0.0
         return 0, 0.0, True
     # x~ = D^1/2 x;  r~ = D^-1/2 b - A~ x~  (in u);  r^ = K^-1 r~;  y^ = K^T x~ (in t)
     for k in range(m):

@@ -59,7 +59,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .fast import _pcg_sgs, _lower_solve, _upper_solve, _true_norm
+from .fast import _pcg_sgs, _lower_solve, _upper_solve, _true_norm, _rhs_norm
 
 #: below this many unknowns `solve_twolevel` hands the system to `_pcg_sgs`: measured on
 #: the weir scene, the two-level solver is 10-25% faster at m ~ 600 while the surge runs
@@ -316,15 +316,8 @@ def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, 
     H = I + LZ E^-1 LZ^T.  Same iterates as CG on A~ with the two-grid cycle, since
     K^-T H K^-1 is that cycle; the product with K^-1 A~ K^-T costs one matrix pass
     (Eisenstat's trick, as `mps.fast._pcg_sgs`) and H only the LZ entries."""
-    if m == 0:
-        return 0, 0.0, True
-    bnorm = 0.0
-    for k in range(m):
-        bnorm += b[k] * b[k]
-    bnorm = np.sqrt(bnorm)
+    bnorm = _rhs_norm(m, b, x)
     if bnorm == 0.0:
-        for k in range(m):
-            x[k] = 0.0
         return 0, 0.0, True
     goal = tol * bnorm
     # y = K^T x~, x~ = D^1/2 x
