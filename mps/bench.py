@@ -608,6 +608,7 @@ def plot(report, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator
     runs = report["runs"]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     markers = {"numba": "o", "numpy": "s", "textbook": "^"}
@@ -629,6 +630,12 @@ def plot(report, out):
         ax.set_ylabel(ERROR_LABEL[case])
         ax.set_title(case)
         ax.grid(True, which="both", alpha=0.3)
+        # short plain labels at 1, 2 and 5 of every decade (matplotlib's default labels every
+        # minor tick of an axis spanning less than a decade, in overlapping 4x10^-1 style)
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     from matplotlib.lines import Line2D
     handles = [Line2D([], [], marker="o", ls="", color="C0", label="textbook, numba"),
                Line2D([], [], marker="s", ls="", color="C0", label="textbook, numpy"),
