@@ -63,18 +63,19 @@ class Resolution:
     short: str
     build: object              # (slope_deg, pond, dt) -> Scene
     #: seconds per particle-step assumed before this machine has measured one (numba, one
-    #: thread, measured on the 2-core development machine on 2026-12-14)
+    #: thread, measured on the 2-core development machine: `python -m mps bench --full`,
+    #: 2026-12-15, weir rows at dt <= 1 ms)
     default_rate: float
 
 
 RESOLUTIONS = {
     "class": Resolution("class", "class scene (l0 = 0.04 m)", "class",
-                        lambda slope, pond, **kw: class_scene(slope, pond, **kw), 1.8e-6),
+                        lambda slope, pond, **kw: class_scene(slope, pond, **kw), 0.85e-6),
     "fine": Resolution("fine", "finer (l0 = 0.03 m, class switches)", "l0 0.03",
                        lambda slope, pond, **kw: class_scene(slope, pond, l0=0.03, **kw),
-                       2.1e-6),
+                       1.1e-6),
     "paper": Resolution("paper", "paper (l0 = 0.02 m, whole channel)", "paper",
-                        lambda slope, pond, **kw: weir_surge(0.02, slope, pond, **kw), 2.4e-6),
+                        lambda slope, pond, **kw: weir_surge(0.02, slope, pond, **kw), 1.1e-6),
 }
 #: a typical top speed of the surge [m/s] (about 3 m/s in the class scene's runs), used only
 #: to guess how many steps an adaptive time step takes
