@@ -16,9 +16,13 @@ Stage by stage it computes what the numpy reference computes (tests hold the two
   Jacobi), warm-started from the previous pressure, stopping on the same criterion as the
   reference (relative residual of the original system <= cg_tol);
 - every work array is allocated once per backend (grown when the neighbour count grows);
-  the kernels are plain serial loops (``cache=True``).  On this 2-core machine shared by
-  several processes threads did not pay for systems of a few thousand particles, and a
-  serial fixed-order loop is bitwise reproducible by construction.
+  the kernels are plain serial loops (``cache=True``).  Threads were measured twice
+  (2026-12-14, and 2026-12-15 with every row kernel rewritten for ``prange``,
+  bit-identical for 1 and 2 threads): on this 2-vCPU VM two threads gained 3-9% in a
+  plain run, cost 6-8x when the steps were interleaved with other work (OpenMP workers
+  fall asleep between parallel regions and wake slowly), and the rewritten kernels were
+  5-8% slower on one thread (measured with the order of the two variants alternated
+  every step).  A serial fixed-order loop is also bitwise reproducible by construction.
 
 Kernels: `_active` (idle walls, as `mps.step.active_mask`), `_candidates` (cell-list
 build of the Verlet list), `_moved`, `_visc_predict` (stages 1-2), `_collision` (3),
@@ -30,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .errors import PressureSolveError
 from .pressure import NO_EQUATION, SURFACE, INNER
@@ -191,54 +195,52 @@ def _moved(pos, ref, awake, lim2, ghost_at_build):
     return False
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out, vel_out):
     """Stages 1-2: a = nu <lap u> + g (6) over every awake neighbour; u* = u + dt a;
-    r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap).  Rows in parallel
-    (each row's sum in a fixed order: the result does not depend on the threads)."""
+    r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap)."""
     n = pos.shape[0]
     re2 = re * re
-    for i in prange(n):
+    for i in range(n):
         if kind[i] != FLUID:
             pos_out[i, 0] = pos[i, 0]
             pos_out[i, 1] = pos[i, 1]
             vel_out[i, 0] = vel[i, 0]
             vel_out[i, 1] = vel[i, 1]
-        else:
-            ax = 0.0
-            ay = 0.0
-            x = pos[i, 0]
-            y = pos[i, 1]
-            vix = vel[i, 0]
-            viy = vel[i, 1]
-            for q in range(coff[i], coff[i + 1]):
-                j = cand[q]
-                dx = pos[j, 0] - x
-                dy = pos[j, 1] - y
-                d2 = dx * dx + dy * dy
-                # branch-free: w = 0 outside re or for a sleeping j (adding +0.0 is exact)
-                inside = awake[j] & (d2 < re2)
-                w = (re / np.sqrt(d2) - 1.0) if inside else 0.0
-                ax += (vel[j, 0] - vix) * w
-                ay += (vel[j, 1] - viy) * w
-            ux = vel[i, 0] + dt * (coef * ax + gx)
-            uy = vel[i, 1] + dt * (coef * ay + gy)
-            vel_out[i, 0] = ux
-            vel_out[i, 1] = uy
-            pos_out[i, 0] = pos[i, 0] + dt * ux
-            pos_out[i, 1] = pos[i, 1] + dt * uy
+            continue
+        ax = 0.0
+        ay = 0.0
+        x = pos[i, 0]
+        y = pos[i, 1]
+        vix = vel[i, 0]
+        viy = vel[i, 1]
+        for q in range(coff[i], coff[i + 1]):
+            j = cand[q]
+            dx = pos[j, 0] - x
+            dy = pos[j, 1] - y
+            d2 = dx * dx + dy * dy
+            # branch-free: w = 0 outside re or for a sleeping j (adding +0.0 is exact)
+            inside = awake[j] & (d2 < re2)
+            w = (re / np.sqrt(d2) - 1.0) if inside else 0.0
+            ax += (vel[j, 0] - vix) * w
+            ay += (vel[j, 1] - viy) * w
+        ux = vel[i, 0] + dt * (coef * ax + gx)
+        uy = vel[i, 1] + dt * (coef * ay + gy)
+        vel_out[i, 0] = ux
+        vel_out[i, 1] = uy
+        pos_out[i, 0] = pos[i, 0] + dt * ux
+        pos_out[i, 1] = pos[i, 1] + dt * uy
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out):
     """Stage 3: remove the approaching normal velocity of pairs closer than ``dcol``.
 
     As in the textbook (and `mps.step.collision`): i's neighbours in index order (the
-    candidate rows are sorted), u_i updated as it goes, u_j read from before the stage.
-    Rows in parallel: a row writes only its own particle and reads the stage's input."""
+    candidate rows are sorted), u_i updated as it goes, u_j read from before the stage."""
     n = pos.shape[0]
     d2col = dcol * dcol
-    for i in prange(n):
+    for i in range(n):
         vx = vel[i, 0]
         vy = vel[i, 1]
         if kind[i] == FLUID:
@@ -266,20 +268,17 @@ def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out)
         pos_out[i, 1] = pos[i, 1] + (vy - vel[i, 1]) * dt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, beta, mixed,
-                        gamma, mw, dt, offn, end, nbr, inv, n_out, bc, b_all):
+                        gamma, mw, dt, off, offn, nbr, inv, tmpj, tmpd, n_out, bc, b_all):
     """Stages 4-6 with the neighbour filter they need, in one pass over the particles.
 
-    Neighbours within ``radius`` at ``pos`` among awake particles (``inv`` = 1/r), each
-    row in the room of its candidate row: from ``coff[i]`` first the neighbours closer
-    than ``re_n`` (up to ``offn[i]``), then the others up to ``radius`` (up to
-    ``end[i]``), each group in index order.  Dummies get empty rows: nothing is computed
-    *for* a dummy, it only appears as a neighbour.  The inner loop is branch-free (the
-    distance tests are unpredictable; a mispredicted branch costs more than a sqrt): near
-    ones are written from the front, the others from the back of the room, then moved
-    behind the near ones.  Rows in parallel (each in its own room, its sums in a fixed
-    order: the result does not depend on the threads).
+    Neighbours within ``radius`` at ``pos`` among awake particles (CSR, ``inv`` = 1/r):
+    row i holds first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the
+    others up to ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Dummies
+    get empty rows: nothing is computed *for* a dummy, it only appears as a neighbour.
+    The inner loop is branch-free (the distance tests are unpredictable; a mispredicted
+    branch costs more than a sqrt).
 
     Then n*_i = sum w(r_ij) within re_n over awake j (dummies included); the boundary
     class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga mix with
@@ -287,17 +286,19 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
     Returns (n_surface, n_inner, n_fluid_inner)."""
     n = pos.shape[0]
     r2 = radius * radius
-    for i in prange(n):
+    kn = 0
+    off[0] = 0
+    ns = 0
+    ni = 0
+    nfi = 0
+    for i in range(n):
         s = 0.0
         ki = kind[i]
-        c0 = coff[i]
-        c1 = coff[i + 1]
-        kn = c0
         if awake[i] and ki != DUMMY:
             x = pos[i, 0]
             y = pos[i, 1]
-            kf = c1
-            for q in range(c0, c1):
+            kf = 0
+            for q in range(coff[i], coff[i + 1]):
                 j = cand[q]
                 dx = pos[j, 0] - x
                 dy = pos[j, 1] - y
@@ -305,43 +306,38 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
                 r = np.sqrt(d2)
                 inside = awake[j] & (d2 < r2)
                 near = inside & (r < re_n)
-                far = inside & (~near)
                 ir = 1.0 / r
-                # at least one free slot lies in [kn, kf): both writes land in free room
                 nbr[kn] = j
                 inv[kn] = ir
-                nbr[kf - 1] = j
-                inv[kf - 1] = ir
                 kn += near
-                kf -= far
                 s += (re_n * ir - 1.0) if near else 0.0
-            nfar = c1 - kf
-            # the far group sits reversed at the back: move it behind the near ones
-            for t in range(nfar):
-                nbr[kn + t] = nbr[kf + t]
-                inv[kn + t] = inv[kf + t]
-            for t in range(nfar // 2):
-                u = kn + t
-                v = kn + nfar - 1 - t
-                tj = nbr[u]
-                nbr[u] = nbr[v]
-                nbr[v] = tj
-                td = inv[u]
-                inv[u] = inv[v]
-                inv[v] = td
+                tmpj[kf] = j
+                tmpd[kf] = ir
+                kf += inside & (~near)
             offn[i] = kn
-            end[i] = kn + nfar
+            for q in range(kf):
+                nbr[kn] = tmpj[q]
+                inv[kn] = tmpd[q]
+                kn += 1
         else:
-            offn[i] = c0
-            end[i] = c0
+            offn[i] = kn
+        off[i + 1] = kn
         n_out[i] = s
         if awake[i] and (ki == FLUID or ki == WALL):
-            bc[i] = SURFACE if s < beta * n0 else INNER
+            if s < beta * n0:
+                bc[i] = SURFACE
+                ns += 1
+            else:
+                bc[i] = INNER
+                ni += 1
+                if ki == FLUID:
+                    nfi += 1
         elif ki == WALL:
             # an idle wall (out of every loop): n* = 0 < beta n0, a free-surface particle
             # as in `mps.pressure.classify`; it has no neighbours, so it changes nothing
             # but the count
             bc[i] = SURFACE
+            ns += 1
         else:
             bc[i] = NO_EQUATION
         if mixed:
@@ -349,7 +345,7 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
             if ki != DUMMY:
                 uix = vel[i, 0] if ki == FLUID else 0.0
                 uiy = vel[i, 1] if ki == FLUID else 0.0
-                for q in range(c0, offn[i]):
+                for q in range(off[i], offn[i]):
                     j = nbr[q]
                     if kind[j] != DUMMY:
                         ir = inv[q]
@@ -362,25 +358,14 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
             b_all[i] = -(1.0 - mw) * div / dt + mw * (s - n0) / (n0 * dt * dt)
         else:
             b_all[i] = gamma / (dt * dt) * (s - n0) / n0
-    ns = 0
-    ni = 0
-    nfi = 0
-    for i in range(n):
-        if bc[i] == SURFACE:
-            ns += 1
-        elif bc[i] == INNER:
-            ni += 1
-            if kind[i] == FLUID:
-                nfi += 1
     return ns, ni, nfi
 
 
-@njit(cache=True, parallel=True)
-def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all,
-              warm, x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, nlo, nup):
+@njit(cache=True)
+def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
+              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
-    with the Dirichlet-connectivity search of stage 8 (``conn`` by row; serial), the rows
-    themselves in parallel (each in its own slice, fixed order),
+    with the Dirichlet-connectivity search of stage 8 (``conn`` by row),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
     first in each row, then the upper ones; ``mid[k]`` splits them.
 
@@ -399,27 +384,43 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
             m += 1
         else:
             local[i] = -1
-    # rows in parallel: first the diagonal, the seeds and the row lengths ...
-    for k in prange(m):
+    n_unconn = 0
+    p = 0
+    ptr[0] = 0
+    tail = 0
+    for k in range(m):
         i = rows[k]
         d = 0.0
-        nl = 0
+        mid[k] = -1
         nu = 0
         seed = False
-        for q in range(off[i], end[i]):
+        for q in range(off[i], off[i + 1]):
             j = nbr[q]
-            if kind[j] != DUMMY:
-                d += a_coef * (re_lap * inv[q] - 1.0)
-                seed |= bc[j] == SURFACE
-                if bc[j] == INNER:
-                    if j < i:
-                        nl += 1
-                    else:
-                        nu += 1
+            if kind[j] == DUMMY:
+                continue
+            c = a_coef * (re_lap * inv[q] - 1.0)
+            d += c
+            seed |= bc[j] == SURFACE
+            if bc[j] == INNER:
+                if j < i:
+                    col[p] = local[j]
+                    vs[p] = c
+                    p += 1
+                else:
+                    tj[nu] = local[j]
+                    tv[nu] = c
+                    nu += 1
+        mid[k] = p
+        for q in range(nu):
+            col[p] = tj[q]
+            vs[p] = tv[q]
+            p += 1
         dh[k] = d + diag_add
         conn[k] = seed
-        nlo[k] = nl
-        nup[k] = nu
+        if seed:
+            queue[tail] = k
+            tail += 1
+        ptr[k + 1] = p
         b[k] = b_all[i]
         if warm == 2:
             x[k] = 2.0 * x1[i] - x2[i]
@@ -427,35 +428,9 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
             x[k] = x1[i]
         else:
             x[k] = p_state[i]
-    ptr[0] = 0
-    for k in range(m):
-        mid[k] = ptr[k] + nlo[k]
-        ptr[k + 1] = mid[k] + nup[k]
-    # ... then the entries, each row in its own slice (scan order in each half)
-    for k in prange(m):
-        i = rows[k]
-        pl = ptr[k]
-        pu = mid[k]
-        for q in range(off[i], end[i]):
-            j = nbr[q]
-            if kind[j] != DUMMY and bc[j] == INNER:
-                c = a_coef * (re_lap * inv[q] - 1.0)
-                if j < i:
-                    col[pl] = local[j]
-                    vs[pl] = c
-                    pl += 1
-                else:
-                    col[pu] = local[j]
-                    vs[pu] = c
-                    pu += 1
     # stage 8: rows connected to a Dirichlet (free-surface) particle through inner
     # neighbours; the seeds are the rows with a surface neighbour, the search runs on
     # the matrix's own graph.  An unconnected row's diagonal is doubled.
-    tail = 0
-    for k in range(m):
-        if conn[k]:
-            queue[tail] = k
-            tail += 1
     head = 0
     while head < tail:
         k = queue[head]
@@ -466,7 +441,6 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
                 conn[c] = True
                 queue[tail] = c
                 tail += 1
-    n_unconn = 0
     for k in range(m):
         if not conn[k]:
             dh[k] *= 2.0
@@ -474,10 +448,10 @@ def _assemble(bc, kind, off, end, nbr, inv, conn, queue, re_lap, a_coef, diag_ad
     # symmetric Gauss-Seidel: the preconditioner's diagonal is A's own (dh = 1 after
     # scaling).  DIC (incomplete-Cholesky diagonal) was measured: 3% fewer iterations for
     # one extra half sweep, no net gain.
-    for k in prange(m):
+    for k in range(m):
         sq[k] = np.sqrt(dh[k])
         dh[k] = 1.0
-    for k in prange(m):
+    for k in range(m):
         for q in range(ptr[k], ptr[k + 1]):
             vs[q] = vs[q] * (1.0 / (sq[k] * sq[col[q]]))
     return m, n_unconn
@@ -602,7 +576,7 @@ def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s
     return it, res, ok
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
             xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
     """Stages 9b-11 in one pass: P from the solution (negative values clipped, 0 off the
@@ -610,8 +584,7 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
     P-hat_i = min(P_i, P_j) over non-dummy awake j within re_n; grad P by (3) with
     (P_j - P-hat_i) over non-dummy j within re_n; u = u* - dt/rho grad P,
     r = r* - dt^2/rho grad P (fluid; ``coef`` = d/(n0 rho)); then fluid outside the
-    domain becomes ghost (P = 0).  Reads r*, u*, writes new arrays; the P-hat and
-    gradient rows run in parallel (each its own particle, fixed order).
+    domain becomes ghost (P = 0).  Reads r*, u*, writes new arrays.
     Returns (outflow count, max |u| over fluid that stayed)."""
     n = pos.shape[0]
     for i in range(n):
@@ -626,7 +599,7 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
         pm[i] = np.inf if kind[i] == DUMMY else p[i]
     out = 0
     umax2 = 0.0
-    for i in prange(n):
+    for i in range(n):
         ki = kind[i]
         if not awake[i] or ki == DUMMY:
             phat[i] = 0.0
@@ -635,23 +608,31 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
             for q in range(off[i], offn[i]):
                 mn = min(mn, pm[nbr[q]])
             phat[i] = mn
+        if ki != FLUID:
+            vel_out[i, 0] = vel[i, 0]
+            vel_out[i, 1] = vel[i, 1]
+            pos_out[i, 0] = pos[i, 0]
+            pos_out[i, 1] = pos[i, 1]
+            continue
         gx = 0.0
         gy = 0.0
-        if ki == FLUID:
-            xi = pos[i, 0]
-            yi = pos[i, 1]
-            ph = phat[i]
-            for q in range(off[i], offn[i]):
-                j = nbr[q]
-                ir = inv[q]
-                f = ((p[j] - ph) * ir * ir * (re_n * ir - 1.0)) if kind[j] != DUMMY else 0.0
-                gx += f * (pos[j, 0] - xi)
-                gy += f * (pos[j, 1] - yi)
-        # non-fluid: gx = gy = 0, so they keep r* and u* (walls and dummies do not move)
-        vel_out[i, 0] = vel[i, 0] - dt * coef * gx
-        vel_out[i, 1] = vel[i, 1] - dt * coef * gy
-        pos_out[i, 0] = pos[i, 0] - dt * dt * coef * gx
-        pos_out[i, 1] = pos[i, 1] - dt * dt * coef * gy
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ph = phat[i]
+        for q in range(off[i], offn[i]):
+            j = nbr[q]
+            ir = inv[q]
+            f = ((p[j] - ph) * ir * ir * (re_n * ir - 1.0)) if kind[j] != DUMMY else 0.0
+            gx += f * (pos[j, 0] - xi)
+            gy += f * (pos[j, 1] - yi)
+        ux = vel[i, 0] - dt * coef * gx
+        uy = vel[i, 1] - dt * coef * gy
+        px = pos[i, 0] - dt * dt * coef * gx
+        py = pos[i, 1] - dt * dt * coef * gy
+        vel_out[i, 0] = ux
+        vel_out[i, 1] = uy
+        pos_out[i, 0] = px
+        pos_out[i, 1] = py
     # stage 11 after every gradient is taken (they read P of the particles leaving)
     for i in range(n):
         if kind[i] != FLUID:
@@ -701,11 +682,11 @@ class NumbaBackend:
         self.mid = np.empty(n, np.int64)
         self.sq, self.dh, self.b, self.x = f(), f(), f(), f()
         self.work = [f() for _ in range(6)]
+        self.off = np.empty(n + 1, np.int64)
         self.offn = np.empty(n, np.int64)
-        self.end = np.empty(n, np.int64)
         self.pm = f()
-        self.nlo = np.empty(n, np.int64)      # lower / upper entries of each matrix row
-        self.nup = np.empty(n, np.int64)
+        self.tmpj = np.empty(4096, np.int64)
+        self.tmpd = np.empty(4096)
         self._cap = -1
         self._coff = None
         self._ref = np.empty((n, 2))
@@ -732,6 +713,10 @@ class NumbaBackend:
             self._ghost[:] = kind == GHOST
             self.rebuilds += 1
             cap = len(self._cand)
+            width = int(np.max(np.diff(self._coff))) if len(self._coff) > 1 else 0
+            if width > len(self.tmpj):
+                self.tmpj = np.empty(2 * width, np.int64)
+                self.tmpd = np.empty(2 * width)
             if cap > self._cap:
                 self._cap = int(cap * 1.25) + 16
                 self.nbr = np.empty(self._cap, np.int64)
@@ -764,23 +749,23 @@ class NumbaBackend:
                    dt, pos2, vel2)
         # 4-10 at r**
         coff, cand = self._list_for(pos2, kind, awake)
-        off, offn, end, nbr, inv = coff, self.offn, self.end, self.nbr, self.inv
+        off, offn, nbr, inv = self.off, self.offn, self.nbr, self.inv
         mixed = P.source == "mixed"
         n_surface, n_inner, n_fluid_inner = _neighbours_density(
             pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta, mixed,
-            P.gamma, P.mixed_weight, dt, offn, end, nbr, inv, self.n_star, self.bc,
-            self.b_all)
+            P.gamma, P.mixed_weight, dt, off, offn, nbr, inv, self.tmpj, self.tmpd,
+            self.n_star, self.bc, self.b_all)
         a_coef = 2 * DIM / (C.n0_lap * C.lambda0) / P.rho
         own = self._last_p is not None and state.p is self._last_p
         if not own:
             self._hist = 0
         warm = min(self.warm, self._hist)       # 2: 2 x^k - x^(k-1); 1: x^k; 0: state's P
-        m, n_unconn = _assemble(self.bc, kind, off, end, nbr, inv, self.conn, self.queue,
+        m, n_unconn = _assemble(self.bc, kind, off, nbr, inv, self.conn, self.queue,
                                 P.re_lap, a_coef,
                                 P.compressibility / (dt * dt), self.b_all, warm, self._x1,
                                 self._x2, np.ascontiguousarray(state.p, dtype=float),
                                 self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
-                                self.sq, self.dh, self.b, self.x, self.nlo, self.nup)
+                                self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd)
         if self.two_level:
             # Eq. (8) unchanged, solved faster: CG with a coarse-grid (two-level) cycle;
             # it hands small systems (m < MIN_ROWS) to the same _pcg_sgs as below

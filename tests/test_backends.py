@@ -74,3 +74,25 @@ def test_numpy_run_is_bitwise_deterministic():
     r1 = run(scene, 0.02, backend="numpy")
     r2 = run(scene, 0.02, backend="numpy")
     assert np.array_equal(r1.snapshots["pos"], r2.snapshots["pos"])
+
+
+def test_one_step_agrees_in_a_closed_full_box():
+    """A box full of water with a lid: no particle is free surface, so no row of the
+    pressure system is connected to a Dirichlet condition and every diagonal is doubled
+    (stage 8).  The numba assembly scales such rows after its connectivity search; the
+    step must still agree with the numpy reference."""
+    from mps.scene import assemble_scene, fill_rectangle
+    from mps.scenes.tank import hydrostatic_tank
+    params = hydrostatic_tank(l0=0.05, height=0.2, width=0.2).params
+    l0, w, h, t = 0.05, 0.2, 0.2, 4 * 0.05
+    solids = [(-t, 0.0, -t, h + t), (w, w + t, -t, h + t), (-t, w + t, -t, 0.0),
+              (-t, w + t, h, h + t)]
+    scene = assemble_scene("closed box", [(fill_rectangle(0.0, w, 0.0, h, l0), 1)], solids,
+                           params, bbox=(0.0, w, 0.0, h), domain=(-t, w + t, -t, h + t))
+    st, a, b, ia, ib = _one_step_both(scene, 5)
+    assert ia.n_surface == 0 and ia.n_unconnected == ia.n_inner > 0
+    assert (ia.n_surface, ia.n_inner, ia.n_unconnected) == (ib.n_surface, ib.n_inner,
+                                                            ib.n_unconnected)
+    _assert_close("displacement", a.pos - st.pos, b.pos - st.pos)
+    _assert_close("velocity", a.vel, b.vel)
+    _assert_close("pressure", a.p, b.p)
