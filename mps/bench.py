@@ -375,19 +375,10 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
                       snapshot_interval=1.0)
             rec["peak_mb"] = _peak_memory_mb(sc, b, steps=5)
     if G["targets"] and fast == "numba":
-        import numba
-        threads = numba.get_num_threads()
-        most = numba.config.NUMBA_NUM_THREADS
-        # the benchmark's own thread count, then (if it was one and there are more) every
-        # core of the machine: the kernels give bit-identical results for any count
-        for k in ([threads] + ([most] if most > threads else [])):
-            numba.set_num_threads(k)
-            tag = "" if k == threads else f" ({k} threads)"
-            for name, sc in (("target class scene 3 s", class_scene()),
-                             ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
-                add("target", name + tag, "numba", sc, 3.0,
-                    lambda r, sc=sc: _weir_measures(sc, r), snapshot_interval=0.75)
-        numba.set_num_threads(threads)
+        for name, sc in (("target class scene 3 s", class_scene()),
+                         ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
+            add("target", name, "numba", sc, 3.0, lambda r, sc=sc: _weir_measures(sc, r),
+                snapshot_interval=0.75)
     return runs, compile_s
 
 

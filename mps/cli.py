@@ -198,8 +198,8 @@ def build_parser():
     p.add_argument("--full", action="store_true")
     p.add_argument("--out", default=None)
     p.add_argument("--threads", type=int, default=1,
-                   help="numba threads (default 1: one core, the robust measure on a "
-                        "shared machine; --full also times the targets on every core)")
+                   help="numba threads (default 1; the numba kernels are serial, so this "
+                        "only matters for numba's own helpers)")
     p.set_defaults(builder=None)
     from . import cli_extra
     cli_extra.register(sub)
