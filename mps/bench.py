@@ -43,7 +43,6 @@ import platform
 import sys
 import time
 import tracemalloc
-import types
 
 import numpy as np
 
@@ -83,9 +82,8 @@ def _instrumented(textbook=False):
     def make(*a, **k):
         inner = orig_make(*a, **k)
         if textbook:
-            # the numpy backend keeps a Verlet neighbour cache; the textbook searches all
-            # pairs afresh at every use
-            inner.neighbors = types.SimpleNamespace(pairs=brute_force_pairs)
+            # no Verlet neighbour cache: every search afresh, by the patched all-pairs one
+            inner.neighbors = None
         s = _TimedStepper(inner)
         box.append(s)
         return s

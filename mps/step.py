@@ -213,9 +213,10 @@ class NumpyBackend:
                        ppe.CoarseCorrection(self.coarse_cell * params.l0, self.coarse_refresh))
 
     def step(self, state, dt):
+        # neighbors = None: every search afresh by `neighbor_pairs` (the textbook baseline)
+        search = None if self.neighbors is None else self.neighbors.pairs
         return step(state, self.params, self.consts, self.gravity, self.domain, dt,
-                    self.solver, self.stages, search=self.neighbors.pairs,
-                    coarse=self.coarse)
+                    self.solver, self.stages, search=search, coarse=self.coarse)
 
 
 def step(state: State, params, consts: Constants, gravity, domain, dt: float,

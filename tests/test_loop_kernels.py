@@ -3,7 +3,8 @@
 `mps.loop_kernels` replaces whole-array numpy operations by one loop when numba is
 installed; the browser runs the numpy code.  Both must say the same thing: same first
 bad particle, same particle through a wall, same counts (exactly) and the same sums (to
-1e-12 relative: only the order of the floating-point additions differs).
+1e-12 relative: only the order of the floating-point additions differs).  numba is in
+requirements.txt, so these run everywhere the suite runs (no skip).
 """
 import numpy as np
 import pytest
@@ -15,7 +16,6 @@ from mps.scene import FLUID, WALL, DUMMY, GHOST
 from mps.simulate import _first_bad, _through_wall
 from mps.step import State
 
-pytestmark = pytest.mark.skipif(not loop_kernels.AVAILABLE, reason="numba not installed")
 
 SOLIDS = ((0.0, 1.0, -0.2, 0.0), (2.0, 2.3, 0.0, 0.2), (-0.2, 0.0, 0.0, 1.0))
 

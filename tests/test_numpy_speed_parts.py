@@ -59,6 +59,7 @@ def test_cache_is_a_fresh_search_bit_for_bit():
     active[:30] = False
     cache = NeighborCache(0.6 * l0)
     radii = (3.1 * l0, 0.5 * l0, 3.1 * l0, 2.1 * l0)
+    forced = 0                      # steps that must rebuild the list
     for k in range(60):
         # small moves mostly, now and then a jump (forces a rebuild) or a still step
         scale = 0.0 if k % 17 == 5 else (0.8 * l0 if k % 13 == 7 else 0.06 * l0)
@@ -68,9 +69,11 @@ def test_cache_is_a_fresh_search_bit_for_bit():
             active[rng.integers(0, len(pos), 10)] = False
         if k % 20 == 19:            # more particles active: the list must be rebuilt
             active = np.ones(len(pos), dtype=bool)
+        forced += scale > 0.5 * l0 or k % 20 == 19
         for radius in radii:
             _same(cache.pairs(pos, radius, active), neighbor_pairs(pos, radius, active))
-    assert 2 <= cache.rebuilds < 60
+    # every forced step rebuilt, and the list was reused in between
+    assert forced <= cache.rebuilds < 60
 
 
 def test_cache_copes_with_in_place_changes_and_empty_lists():

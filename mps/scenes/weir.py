@@ -54,14 +54,21 @@ PAPER_BLOCK = ((0.5, 0.4), (1.5, 0.2))
 #: same step rule and against the full scene at the paper's fixed 0.001 s
 #: (tests/test_weir.py).
 PAPER_L0, PAPER_DT = 0.02, 0.001
-CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True, dt=0.002)
 
 
-def weir_surge(l0: float = 0.02, slope_deg: float = 10.0, pond: bool = True, *,
+def class_dt(l0: float) -> float:
+    """The class scenes' largest step at ``l0``: the paper's step scaled with l0 [s]."""
+    return round(PAPER_DT * float(l0) / PAPER_L0, 12)
+
+
+CLASS_SCENE = dict(l0=0.04, x_end=7.0, idle_walls=True, adaptive_dt=True, dt=class_dt(0.04))
+
+
+def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True, *,
                length: float = 10.0, weir_x: float = 6.0, weir_height: float = 0.2,
                weir_thickness: float = 0.1, end_wall_height: float = 0.6,
                block=((0.5, 0.4), (1.5, 0.2)), x_end: float | None = None,
-               sections=SECTIONS, dt: float = 0.001, surges=(), slit_height: float = 0.0,
+               sections=SECTIONS, dt: float = PAPER_DT, surges=(), slit_height: float = 0.0,
                **params):
     """Build the weir scene (see the module docstring).  Extra keywords go to `Params`.
 
@@ -249,7 +256,7 @@ def class_scene(slope_deg: float = 10.0, pond: bool = True, **changes):
     paper's step at the paper's l0)."""
     kw = dict(CLASS_SCENE)
     if "l0" in changes and "dt" not in changes:
-        kw["dt"] = round(PAPER_DT * float(changes["l0"]) / PAPER_L0, 12)
+        kw["dt"] = class_dt(changes["l0"])
     kw.update(changes)
     return weir_surge(slope_deg=slope_deg, pond=pond, **kw)
 
