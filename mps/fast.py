@@ -9,7 +9,10 @@ Stage by stage it computes what the numpy reference computes (tests hold the two
   awake particle has moved more than skin/2 since the list was built, and rebuild it at
   the current positions when one has: every pair within re_lap is therefore always found.
   Because each row is sorted by index, the sums run in the same order whenever the list
-  was built, so the results do not depend on the rebuild schedule;
+  was built, so the results do not depend on the rebuild schedule.  Walls and dummies do
+  not move: their pairs among themselves are found once (`_static_list`), a rebuild tests
+  only pairs with a fluid particle, and dummies get no rows (nothing is computed *for* a
+  dummy).  Indices are int32 (half the memory traffic of int64: -6% per step measured);
 - the pressure system is solved by **conjugate gradients preconditioned by symmetric
   Gauss-Seidel** with Eisenstat's trick (one forward and one backward triangular sweep per
   iteration, about the cost of one matrix-vector product, roughly half the iterations of
@@ -25,9 +28,10 @@ Stage by stage it computes what the numpy reference computes (tests hold the two
   every step).  A serial fixed-order loop is also bitwise reproducible by construction.
 
 Kernels: `_active` (idle walls, as `mps.step.active_mask`), `_candidates` (cell-list
-build of the Verlet list), `_moved`, `_visc_predict` (stages 1-2), `_collision` (3),
-`_neighbours_density` (neighbours within re_lap at r**, then 4-6), `_assemble`
-(7-8, with the connectivity search of 8), `_pcg_sgs` (9), `_finish` (P-hat, correction, outflow: 9-11).
+build of the Verlet list, with `_static_list`, `_pass_one`, `_cell_grid`), `_moved`,
+`_visc_predict` (stages 1-2), `_collision` (3), `_neighbours_density` (neighbours within
+re_lap at r**, then 4-6), `_assemble` (7-8, with the connectivity search of 8),
+`_pcg_sgs` (9), `_finish` (P-hat, correction, outflow: 9-11).
 """
 from __future__ import annotations
 
@@ -92,9 +96,13 @@ def _active(kind, pos, idle, R, out):
 
 
 @njit(cache=True)
-def _candidates(pos, kind, radius):
-    """Verlet candidate list: for every non-ghost i the non-ghost j != i closer than
-    ``radius``, rows sorted by j (CSR: ``cand[off[i]:off[i+1]]``)."""
+def _cell_grid(pos, kind, radius, pick):
+    """Square cells of side ``radius`` over the non-ghost particles' bounding box and a
+    counting sort of the particles of kind ``pick`` (-1: every non-ghost) into them.
+    Returns (ncx, ncy, cell_of, start, items, xs, ys): ``cell_of[i]`` is the cell of every
+    non-ghost i (-1 for ghosts), cell c = cx ncy + cy holds ``items[start[c]:start[c+1]]``
+    (in index order; ``xs``, ``ys`` their coordinates), so the three cells cy-1..cy+1 of a
+    column are contiguous."""
     n = pos.shape[0]
     xmin = np.inf
     ymin = np.inf
@@ -116,42 +124,55 @@ def _candidates(pos, kind, radius):
         if kind[i] != GHOST:
             c = int((pos[i, 0] - xmin) / radius) * ncy + int((pos[i, 1] - ymin) / radius)
             cell_of[i] = c
-            start[c + 1] += 1
+            if pick < 0 or kind[i] == pick:
+                start[c + 1] += 1
     for c in range(ncx * ncy):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
     m = start[-1]
-    items = np.empty(m, np.int64)
+    items = np.empty(m, np.int32)
     xs = np.empty(m)
     ys = np.empty(m)
     for i in range(n):
         c = cell_of[i]
-        if c >= 0:
+        if c >= 0 and (pick < 0 or kind[i] == pick):
             q = fill[c]
             items[q] = i
             xs[q] = pos[i, 0]
             ys[q] = pos[i, 1]
             fill[c] += 1
-    r2 = radius * radius
+    return ncx, ncy, cell_of, start, items, xs, ys
+
+
+@njit(cache=True)
+def _pass_one(pos, kind, radius, rows_of, pick):
+    """For every particle i of kind ``rows_of`` (-1: every non-ghost): the particles j != i
+    of kind ``pick`` (-1: every non-ghost) closer than ``radius``, in cell order (not
+    sorted).  Returns (base, cnt, tmp): i's are ``tmp[base[i]:base[i] + cnt[i]]``."""
+    n = pos.shape[0]
+    ncx, ncy, cell_of, start, items, xs, ys = _cell_grid(pos, kind, radius, pick)
     # one branch-free pass: row i is written at base[i] (room for every point of its three
-    # cell columns, the three cells of a column being contiguous in the sorted order)
+    # cell columns, the three cells of a column being contiguous in the sorted order).
+    # Cells of radius/2 (a 5x5 block) test 26% fewer pairs but took 10% longer: the
+    # strips are shorter
     base = np.zeros(n + 1, np.int64)
     for i in range(n):
         c = cell_of[i]
         room = 0
-        if c >= 0:
+        if c >= 0 and (rows_of < 0 or kind[i] == rows_of):
             cx = c // ncy
             cy = c % ncy
             for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
                 room += (start[ox * ncy + min(cy + 1, ncy - 1) + 1] -
                          start[ox * ncy + max(cy - 1, 0)])
         base[i + 1] = base[i] + room
-    tmp = np.empty(base[n], np.int64)
-    off = np.zeros(n + 1, np.int64)
+    tmp = np.empty(base[n], np.int32)
+    cnt = np.zeros(n, np.int64)
+    r2 = radius * radius
     for i in range(n):
-        c = cell_of[i]
-        if c < 0:
+        if base[i + 1] == base[i]:
             continue
+        c = cell_of[i]
         cx = c // ncy
         cy = c % ncy
         x = pos[i, 0]
@@ -166,18 +187,116 @@ def _candidates(pos, kind, radius):
                 dy = ys[q] - y
                 tmp[k] = j
                 k += (dx * dx + dy * dy < r2) & (j != i)
-        off[i + 1] = k - base[i]
+        cnt[i] = k - base[i]
+    return base, cnt, tmp
+
+
+@njit(cache=True)
+def _static_list(pos, kind, radius):
+    """The part of the candidate list that never changes: for every wall i the walls and
+    dummies j != i closer than ``radius``, sorted by j (CSR ``soff``, ``scol``; other rows
+    empty).  Walls and dummies do not move (`_visc_predict`, `_collision` and `_finish`
+    copy their positions), so this is built once per backend (`NumbaBackend._list_for`
+    rebuilds it if a wall's or dummy's position or kind differs from the one it was built
+    for)."""
+    n = pos.shape[0]
+    stat = np.empty(n, np.int8)     # 1: wall or dummy, GHOST otherwise (left out)
     for i in range(n):
-        off[i + 1] += off[i]
-    # the relation is symmetric: writing the transpose row by row sorts every row by index
-    cand = np.empty(off[n], np.int64)
-    fill2 = off[:-1].copy()
+        stat[i] = 1 if (kind[i] == WALL or kind[i] == DUMMY) else GHOST
+    base, cnt, tmp = _pass_one(pos, stat, radius, -1, -1)
+    soff = np.zeros(n + 1, np.int64)
     for i in range(n):
-        for q in range(base[i], base[i] + off[i + 1] - off[i]):
+        soff[i + 1] = soff[i] + (cnt[i] if kind[i] == WALL else 0)
+    scol = np.empty(soff[n], np.int32)
+    for i in range(n):
+        if kind[i] == WALL:
+            k = soff[i]
+            for q in range(base[i], base[i] + cnt[i]):
+                scol[k] = tmp[q]
+                k += 1
+            _sort_small(scol, soff[i], soff[i + 1])
+    return soff, scol
+
+
+@njit(cache=True)
+def _sort_small(a, lo, hi):
+    """Insertion sort of a[lo:hi] in place (rows of a few dozen entries, mostly short)."""
+    for q in range(lo + 1, hi):
+        v = a[q]
+        r = q - 1
+        while r >= lo and a[r] > v:
+            a[r + 1] = a[r]
+            r -= 1
+        a[r + 1] = v
+
+
+@njit(cache=True)
+def _candidates(pos, kind, radius, soff, scol):
+    """Verlet candidate list (CSR: ``cand[off[i]:off[i+1]]``), each row sorted by j:
+
+    - a fluid i: every non-ghost j != i closer than ``radius``;
+    - a wall i: the same, its walls and dummies taken from the static list ``soff, scol``
+      (`_static_list`), its fluid neighbours found here;
+    - dummies and ghosts: empty rows (no kernel computes anything *for* a dummy; it only
+      appears in other rows).
+
+    Only pairs with a fluid particle are tested: every non-ghost i looks for fluid j in
+    its 3x3 cells.  Because the relation is symmetric, writing those pairs transposed
+    (row j gets i, i ascending) gives every fluid row complete and sorted; a wall row
+    merges its (sorted) fluid neighbours with its static list."""
+    n = pos.shape[0]
+    base, cnt, tmp = _pass_one(pos, kind, radius, -1, FLUID)
+    deg = np.zeros(n, np.int64)
+    for i in range(n):
+        for q in range(base[i], base[i] + cnt[i]):
+            deg[tmp[q]] += 1
+    off = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        ki = kind[i]
+        if ki == FLUID:
+            size = deg[i]
+        elif ki == WALL:
+            size = cnt[i] + soff[i + 1] - soff[i]
+        else:
+            size = 0
+        off[i + 1] = off[i] + size
+    cand = np.empty(off[n], np.int32)
+    fill = off[:-1].copy()
+    for i in range(n):
+        for q in range(base[i], base[i] + cnt[i]):
             j = tmp[q]
-            cand[fill2[j]] = i
-            fill2[j] += 1
+            cand[fill[j]] = i
+            fill[j] += 1
+    for i in range(n):
+        if kind[i] != WALL:
+            continue
+        lo = base[i]
+        hi = lo + cnt[i]
+        _sort_small(tmp, lo, hi)
+        a = lo
+        b = soff[i]
+        be = soff[i + 1]
+        k = off[i]
+        while a < hi or b < be:
+            if b >= be or (a < hi and tmp[a] < scol[b]):
+                cand[k] = tmp[a]
+                a += 1
+            else:
+                cand[k] = scol[b]
+                b += 1
+            k += 1
     return off, cand
+
+
+@njit(cache=True)
+def _static_changed(pos, kind, spos, skind):
+    """True if a wall or dummy (now or when the static list was built from ``spos``,
+    ``skind``) has another kind or position: the static list must be rebuilt."""
+    for i in range(pos.shape[0]):
+        if (kind[i] == WALL or kind[i] == DUMMY or skind[i] == WALL or skind[i] == DUMMY) \
+                and (kind[i] != skind[i] or pos[i, 0] != spos[i, 0] or pos[i, 1] != spos[i, 1]):
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -685,11 +804,14 @@ class NumbaBackend:
         self.off = np.empty(n + 1, np.int64)
         self.offn = np.empty(n, np.int64)
         self.pm = f()
-        self.tmpj = np.empty(4096, np.int64)
+        self.tmpj = np.empty(4096, np.int32)
         self.tmpd = np.empty(4096)
         self._cap = -1
         self._coff = None
         self._ref = np.empty((n, 2))
+        self._soff = self._scol = None           # the static (wall) part of the list
+        self._spos = np.empty((n, 2))
+        self._skind = np.empty(n, np.int8)
         self._ghost = np.zeros(n, np.bool_)
         # warm-start history: unclipped solutions of the last two steps of this backend's
         # own run (used only when the incoming state is the one this backend returned)
@@ -708,20 +830,25 @@ class NumbaBackend:
         lim = 0.5 * self.skin
         if self._coff is None or _moved(pos, self._ref, awake, lim * lim * (1 - 1e-9),
                                         self._ghost):
-            self._coff, self._cand = _candidates(pos, kind, self.params.re_lap + self.skin)
+            R = self.params.re_lap + self.skin
+            if self._soff is None or _static_changed(pos, kind, self._spos, self._skind):
+                self._soff, self._scol = _static_list(pos, kind, R)
+                self._spos[:] = pos
+                self._skind[:] = kind
+            self._coff, self._cand = _candidates(pos, kind, R, self._soff, self._scol)
             self._ref[:] = pos
             self._ghost[:] = kind == GHOST
             self.rebuilds += 1
             cap = len(self._cand)
             width = int(np.max(np.diff(self._coff))) if len(self._coff) > 1 else 0
             if width > len(self.tmpj):
-                self.tmpj = np.empty(2 * width, np.int64)
+                self.tmpj = np.empty(2 * width, np.int32)
                 self.tmpd = np.empty(2 * width)
             if cap > self._cap:
                 self._cap = int(cap * 1.25) + 16
-                self.nbr = np.empty(self._cap, np.int64)
+                self.nbr = np.empty(self._cap, np.int32)
                 self.inv = np.empty(self._cap)
-                self.col = np.empty(self._cap, np.int64)
+                self.col = np.empty(self._cap, np.int32)
                 self.vs = np.empty(self._cap)
         return self._coff, self._cand
 

@@ -442,9 +442,9 @@ class TwoLevelWork:
             self._m = cap
         if nnz > self._nz:
             self._nz = int(nnz * 1.25) + 16
-            self.lzcol = np.empty(self._nz, np.int64)
+            self.lzcol = np.empty(self._nz, np.int32)
             self.lzval = np.empty(self._nz)
-            self.ytrow = np.empty(self._nz, np.int64)
+            self.ytrow = np.empty(self._nz, np.int32)
             self.ytval = np.empty(self._nz)
 
     def ensure_env(self, nenv):
