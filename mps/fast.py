@@ -47,7 +47,7 @@ from .step import StepInfo
 from .operators import DIM
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _active(kind, pos, idle, R, out):
     """`mps.step.active_mask` compiled: non-ghosts; with ``idle`` only the walls and
     dummies in the 3x3 block of cells (side R) around a cell holding fluid."""
@@ -95,7 +95,7 @@ def _active(kind, pos, idle, R, out):
             out[i] = near
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cell_grid(pos, kind, radius, pick):
     """Square cells of side ``radius`` over the non-ghost particles' bounding box and a
     counting sort of the particles of kind ``pick`` (-1: every non-ghost) into them.
@@ -144,7 +144,7 @@ def _cell_grid(pos, kind, radius, pick):
     return ncx, ncy, cell_of, start, items, xs, ys
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pass_one(pos, kind, radius, rows_of, pick):
     """For every particle i of kind ``rows_of`` (-1: every non-ghost): the particles j != i
     of kind ``pick`` (-1: every non-ghost) closer than ``radius``, in cell order (not
@@ -191,7 +191,7 @@ def _pass_one(pos, kind, radius, rows_of, pick):
     return base, cnt, tmp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _static_list(pos, kind, radius):
     """The part of the candidate list that never changes: for every wall i the walls and
     dummies j != i closer than ``radius``, sorted by j (CSR ``soff``, ``scol``; other rows
@@ -218,7 +218,7 @@ def _static_list(pos, kind, radius):
     return soff, scol
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sort_small(a, lo, hi):
     """Insertion sort of a[lo:hi] in place (rows of a few dozen entries, mostly short)."""
     for q in range(lo + 1, hi):
@@ -230,7 +230,7 @@ def _sort_small(a, lo, hi):
         a[r + 1] = v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _candidates(pos, kind, radius, soff, scol):
     """Verlet candidate list (CSR: ``cand[off[i]:off[i+1]]``), each row sorted by j:
 
@@ -288,7 +288,7 @@ def _candidates(pos, kind, radius, soff, scol):
     return off, cand
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _static_changed(pos, kind, spos, skind):
     """True if a wall or dummy (now or when the static list was built from ``spos``,
     ``skind``) has another kind or position: the static list must be rebuilt."""
@@ -299,7 +299,7 @@ def _static_changed(pos, kind, spos, skind):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _moved(pos, ref, awake, lim2, ghost_at_build):
     """True if an awake particle has moved at least sqrt(lim2) from ``ref``, or was a
     ghost (left out of the list) when the list was built."""
@@ -314,7 +314,7 @@ def _moved(pos, ref, awake, lim2, ghost_at_build):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out, vel_out):
     """Stages 1-2: a = nu <lap u> + g (6) over every awake neighbour; u* = u + dt a;
     r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap)."""
@@ -351,7 +351,7 @@ def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_o
         pos_out[i, 1] = pos[i, 1] + dt * uy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out):
     """Stage 3: remove the approaching normal velocity of pairs closer than ``dcol``.
 
@@ -387,7 +387,7 @@ def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out)
         pos_out[i, 1] = pos[i, 1] + (vy - vel[i, 1]) * dt
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, beta, mixed,
                         gamma, mw, dt, off, offn, nbr, inv, tmpj, tmpd, n_out, bc, b_all):
     """Stages 4-6 with the neighbour filter they need, in one pass over the particles.
@@ -480,7 +480,7 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
     return ns, ni, nfi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
               x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
@@ -510,25 +510,25 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
     for k in range(m):
         i = rows[k]
         d = 0.0
-        mid[k] = -1
         nu = 0
         seed = False
+        # branch-free (kind and class of j are unpredictable): every neighbour is written
+        # at the next free lower (col, vs) and upper (tj, tv) slot, which advance only for
+        # an inner j below or above i
         for q in range(off[i], off[i + 1]):
             j = nbr[q]
-            if kind[j] == DUMMY:
-                continue
             c = a_coef * (re_lap * inv[q] - 1.0)
-            d += c
-            seed |= bc[j] == SURFACE
-            if bc[j] == INNER:
-                if j < i:
-                    col[p] = local[j]
-                    vs[p] = c
-                    p += 1
-                else:
-                    tj[nu] = local[j]
-                    tv[nu] = c
-                    nu += 1
+            d += c if kind[j] != DUMMY else 0.0
+            bj = bc[j]
+            seed |= bj == SURFACE
+            inner = bj == INNER
+            lj = local[j]
+            col[p] = lj
+            vs[p] = c
+            p += inner & (j < i)
+            tj[nu] = lj
+            tv[nu] = c
+            nu += inner & (j > i)
         mid[k] = p
         for q in range(nu):
             col[p] = tj[q]
@@ -569,14 +569,17 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
     # one extra half sweep, no net gain.
     for k in range(m):
         sq[k] = np.sqrt(dh[k])
-        dh[k] = 1.0
+        dh[k] = 1.0 / sq[k]             # (1/sqrt(d_k), for the scaling below)
     for k in range(m):
+        ik = dh[k]
         for q in range(ptr[k], ptr[k + 1]):
-            vs[q] = vs[q] * (1.0 / (sq[k] * sq[col[q]]))
+            vs[q] = vs[q] * (ik * dh[col[q]])
+    for k in range(m):
+        dh[k] = 1.0
     return m, n_unconn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lower_solve(m, ptr, mid, col, vs, y, s):
     """(I - V_lower) s = y, forward."""
     for k in range(m):
@@ -586,7 +589,7 @@ def _lower_solve(m, ptr, mid, col, vs, y, s):
         s[k] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _upper_solve(m, ptr, mid, col, vs, w, t):
     """(I - V_upper) t = w, backward."""
     for k in range(m - 1, -1, -1):
@@ -596,7 +599,7 @@ def _upper_solve(m, ptr, mid, col, vs, w, t):
         t[k] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _true_norm(m, ptr, mid, col, vs, sq, rh):
     """|D^(1/2) K rh| with K = I - V_lower: the original-system residual norm."""
     s = 0.0
@@ -609,7 +612,7 @@ def _true_norm(m, ptr, mid, col, vs, sq, rh):
     return np.sqrt(s)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rhs_norm(m, b, x):
     """|b| of a system of ``m`` rows; for m = 0 or b = 0 the solution x = 0 is written
     and 0 returned (nothing to iterate)."""
@@ -623,7 +626,7 @@ def _rhs_norm(m, b, x):
     return bnorm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s):
     """Stage 9: A x = b by CG preconditioned with symmetric Gauss-Seidel, split form with
     Eisenstat's trick, warm-started from ``x`` (overwritten with the solution).
@@ -695,7 +698,7 @@ def _pcg_sgs(m, ptr, mid, col, vs, sq, dh, b, x, tol, maxiter, rh, p, q, t, u, s
     return it, res, ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
             xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
     """Stages 9b-11 in one pass: P from the solution (negative values clipped, 0 off the

@@ -71,7 +71,7 @@ MIN_ROWS = 1000
 CELLS = 4.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _aggregate(m, xy, h, agg, cellkey):
     """Bin the m rows' positions ``xy`` in square cells of side ``h``; number the non-empty
     cells 0..mc-1 column by column (x-major, y-minor).  Writes ``agg[k]`` = cell of row k;
@@ -119,7 +119,7 @@ def _aggregate(m, xy, h, agg, cellkey):
     return mc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _restrict_lower(m, ptr, mid, col, vs, agg, mc, lzptr, lzcol, lzval, slot):
     """LZ = L Z in CSR (``lzptr, lzcol, lzval``): row k holds, for every aggregate J met
     among k's lower neighbours, the sum of V[k, j] over those j in J (a few entries per
@@ -145,7 +145,7 @@ def _restrict_lower(m, ptr, mid, col, vs, agg, mc, lzptr, lzcol, lzval, slot):
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _transpose_lz(m, mc, lzptr, lzcol, lzval, ytptr, ytrow, ytval):
     """LZ^T in CSR (row J: the rows k with an entry in aggregate J, increasing k), so the
     restriction LZ^T r is a gather."""
@@ -167,7 +167,7 @@ def _transpose_lz(m, mc, lzptr, lzcol, lzval, ytptr, ytrow, ytval):
     ytptr[0] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _coarse_profile(m, mc, agg, lzptr, lzcol, first, eoff):
     """Envelope of E = Z^T A~ Z: ``first[I]`` = smallest aggregate J <= I coupled to I
     (every coupling appears in LZ, as (I, J) or as (J, I)); ``eoff`` (length mc+1) =
@@ -188,7 +188,7 @@ def _coarse_profile(m, mc, agg, lzptr, lzcol, first, eoff):
     return eoff[mc]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _coarse_factor(m, mc, agg, lzptr, lzcol, lzval, first, eoff, ev):
     """E = Z^T A~ Z = Z^T Z - Z^T L Z - (Z^T L Z)^T from LZ in one pass (lower triangle,
     envelope storage ``ev``: row I holds columns first[I]..I), then in place its Cholesky
@@ -229,7 +229,7 @@ def _coarse_factor(m, mc, agg, lzptr, lzcol, lzval, first, eoff, ev):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _coarse_solve(mc, first, eoff, ev, y):
     """E e = y in place (G G^T e = y with the envelope factor)."""
     for i in range(mc):
@@ -246,7 +246,7 @@ def _coarse_solve(mc, first, eoff, ev, y):
             y[kk] -= ev[bi + kk] * v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _two_grid(m, mc, ptr, mid, col, vs, lzptr, lzcol, lzval, first, eoff, ev, r, z, az, y1,
               lw, ec):
     """z = B r for the symmetric two-grid cycle done in sweeps, and az = A~ z; returns r.z.
@@ -288,7 +288,7 @@ def _two_grid(m, mc, ptr, mid, col, vs, lzptr, lzcol, lzval, first, eoff, ev, r,
     return rz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _matvec(m, ptr, col, vs, x, out):
     """out = A~ x = x - V x."""
     for k in range(m):
@@ -298,7 +298,7 @@ def _matvec(m, ptr, col, vs, x, out):
         out[k] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _restrict(mc, ytptr, ytrow, ytval, r, ec, ec0):
     """ec = ec0 = LZ^T r."""
     for c in range(mc):
@@ -309,7 +309,7 @@ def _restrict(mc, ytptr, ytrow, ytval, r, ec, ec0):
         ec0[c] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzcol, lzval,
                        ytptr, ytrow, ytval, first, eoff, ev, yh, rh, p, q, t, u, ec, ec0):
     """CG on K^-1 A~ K^-T y = K^-1 D^-1/2 b (x~ = K^-T y, K = I - L) preconditioned by
