@@ -100,7 +100,7 @@ def _cell_grid(pos, kind, radius, pick):
     """Square cells of side ``radius`` over the non-ghost particles' bounding box and a
     counting sort of the particles of kind ``pick`` (-1: every non-ghost) into them.
     Returns (ncx, ncy, cell_of, start, items, xs, ys): ``cell_of[i]`` is the cell of every
-    non-ghost i (-1 for ghosts), cell c = cx ncy + cy holds ``items[start[c]:start[c+1]]``
+    non-ghost i (-1 for ghosts and non-finite positions), cell c = cx ncy + cy holds ``items[start[c]:start[c+1]]``
     (in index order; ``xs``, ``ys`` their coordinates), so the three cells cy-1..cy+1 of a
     column are contiguous."""
     n = pos.shape[0]
@@ -108,8 +108,12 @@ def _cell_grid(pos, kind, radius, pick):
     ymin = np.inf
     xmax = -np.inf
     ymax = -np.inf
+    # a particle whose position is not finite (a run gone unstable within this step; the
+    # run loop names it after the step) is in no cell
+    inside = np.empty(n, np.bool_)
     for i in range(n):
-        if kind[i] != GHOST:
+        inside[i] = kind[i] != GHOST and np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
+        if inside[i]:
             xmin = min(xmin, pos[i, 0])
             xmax = max(xmax, pos[i, 0])
             ymin = min(ymin, pos[i, 1])
@@ -121,7 +125,7 @@ def _cell_grid(pos, kind, radius, pick):
     cell_of = np.full(n, -1, np.int64)
     start = np.zeros(ncx * ncy + 1, np.int64)
     for i in range(n):
-        if kind[i] != GHOST:
+        if inside[i]:
             c = int((pos[i, 0] - xmin) / radius) * ncy + int((pos[i, 1] - ymin) / radius)
             cell_of[i] = c
             if pick < 0 or kind[i] == pick:

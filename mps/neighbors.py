@@ -83,8 +83,11 @@ def _columns(pos):
 
 
 def _pair_indices(pos, radius, active):
-    """(i, j) of `neighbor_pairs`, sorted by i, then j, without dx, dy, r."""
-    idx = np.arange(len(pos)) if active is None else np.flatnonzero(active)
+    """(i, j) of `neighbor_pairs`, sorted by i, then j, without dx, dy, r.  A particle
+    whose position is not finite (a run gone unstable within this step; the run loop
+    names it after the step) has no neighbours."""
+    ok = np.isfinite(pos).all(axis=1)
+    idx = np.flatnonzero(ok if active is None else ok & active)
     m = len(idx)
     if m < 2:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)

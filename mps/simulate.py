@@ -271,7 +271,10 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
                 bad = int(np.flatnonzero(~np.isfinite(state.p))[0])
             wall_hit = None if bad is not None else _through_wall(state, scene.solids, l0)
         if bad is not None:
-            fail("nan", "a position, velocity or pressure became NaN or infinite", t, k, bad)
+            state = previous        # keep the last finite state; name where the particle was
+            fail("nan", "a position, velocity or pressure became NaN or infinite in this "
+                 "step (the position given is the particle's at the start of the step)",
+                 t, k, bad)
         if info.courant > params.courant_stop:
             fluid = state.kind == FLUID
             speed = np.where(fluid, np.hypot(state.vel[:, 0], state.vel[:, 1]), -1.0)

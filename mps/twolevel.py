@@ -83,15 +83,21 @@ def _aggregate(m, xy, h, agg, cellkey):
     xmax = -np.inf
     ymax = -np.inf
     for k in range(m):
-        xmin = min(xmin, xy[k, 0])
-        xmax = max(xmax, xy[k, 0])
-        ymin = min(ymin, xy[k, 1])
-        ymax = max(ymax, xy[k, 1])
+        if np.isfinite(xy[k, 0]) and np.isfinite(xy[k, 1]):
+            xmin = min(xmin, xy[k, 0])
+            xmax = max(xmax, xy[k, 0])
+            ymin = min(ymin, xy[k, 1])
+            ymax = max(ymax, xy[k, 1])
+    if xmax < xmin:
+        xmin = xmax = ymin = ymax = 0.0
     ncx = int((xmax - xmin) / h) + 1
     ncy = int((ymax - ymin) / h) + 1
     for k in range(m):
-        cx = min(int((xy[k, 0] - xmin) / h), ncx - 1)
-        cy = min(int((xy[k, 1] - ymin) / h), ncy - 1)
+        if np.isfinite(xy[k, 0]) and np.isfinite(xy[k, 1]):
+            cx = min(int((xy[k, 0] - xmin) / h), ncx - 1)
+            cy = min(int((xy[k, 1] - ymin) / h), ncy - 1)
+        else:
+            cx = cy = 0     # a run gone unstable: any aggregate will do (the solve fails)
         cellkey[k] = cx * ncy + cy
     ncell = ncx * ncy
     mc = 0

@@ -1,5 +1,7 @@
 """A run that goes unstable stops with a message naming when, where and why, and the
 result recorded so far is kept."""
+import warnings
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,27 @@ def test_nan_injected_into_one_velocity_is_named(backend):
     with pytest.raises(SimulationUnstable, match="particle 17") as e:
         run(scene, 0.1, backend=backend, state=st)
     assert e.value.reason == "nan" and e.value.particle == 17 and e.value.step == 0
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_two_particles_at_one_point_stop_the_run_with_a_name(backend):
+    """A given state with two fluid particles at the same point: the weight w(0) is
+    infinite, so the first step makes them NaN.  Both paths must stop after that step
+    naming the particle and where it was (its finite position at the start of the step),
+    not fail inside the neighbour search or the solver."""
+    scene = dam_break(l0=0.05)
+    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n), scene.kind.copy())
+    fluid = np.flatnonzero(scene.kind == 0)
+    a, b = fluid[4], fluid[5]
+    st.pos[a] = st.pos[b]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # numpy's own: division by zero
+        with pytest.raises(SimulationUnstable, match="became NaN or infinite") as e:
+            run(scene, 0.1, backend=backend, state=st)
+    err = e.value
+    assert err.reason == "nan" and err.step == 1 and err.particle in (a, b)
+    x, y = st.pos[err.particle]
+    assert f"x={x:.4g} m, y={y:.4g} m" in str(err)
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
