@@ -246,7 +246,7 @@ GRIDS = {
         weir_switch_l0=0.04, weir_numpy=(0.08,),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=200, textbook_db=(0.025, 0.0125),
         textbook_steps=10, scaling_weir=(0.04, 0.03, 0.02, 0.015), tol_ladder_l0=0.05,
-        targets=True),
+        targets=True, target_repeats=1),
     "full": dict(
         tank_height=0.5, tank_ratios=(10, 20, 30, 40, 50), tank_t_end=2.0,
         tank_extra=[("mixed+QC", ACCURATE, k) for k in (10, 20, 30, 40, 50)] +
@@ -260,7 +260,7 @@ GRIDS = {
         weir_switch_l0=0.04, weir_numpy=(0.08,),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=300, textbook_db=(0.025, 0.0125, 0.01),
         textbook_steps=5, scaling_weir=(0.04, 0.03, 0.02, 0.015, 0.01), tol_ladder_l0=0.04,
-        targets=True),
+        targets=True, target_repeats=3),
 }
 TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)
 
@@ -373,10 +373,14 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
                       snapshot_interval=1.0)
             rec["peak_mb"] = _peak_memory_mb(sc, b, steps=5)
     if G["targets"] and fast == "numba":
-        for name, sc in (("target class scene 3 s", class_scene()),
-                         ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
-            add("target", name, "numba", sc, 3.0, lambda r, sc=sc: _weir_measures(sc, r),
-                snapshot_interval=0.75)
+        # each target run repeated (the VM's speed drifts between runs): the targets take
+        # the best, and every run is in the table
+        reps = G["target_repeats"]
+        for k in range(reps):
+            for name, sc in (("target class scene 3 s", class_scene()),
+                             ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
+                add("target", name + (f" #{k + 1}" if reps > 1 else ""), "numba", sc, 3.0,
+                    lambda r, sc=sc: _weir_measures(sc, r), snapshot_interval=0.75)
     return runs, compile_s
 
 
@@ -491,19 +495,24 @@ def ratios(runs):
 
 def targets(runs, scal):
     t = {}
+    groups = {}
     for r in runs:
         v = r["variant"]
-        if not v.startswith("target "):
-            continue
-        tag = v[v.index(" ("):] if " (" in v else ""
-        if v.startswith("target class scene 3 s"):
-            t[f"class scene 3 s wall <= 1.5 s{tag}"] = r["wall_s"]
-        if v.startswith("target paper l0=0.02 3 s"):
-            t[f"paper l0=0.02 3 s wall <= 10 s{tag}"] = r["wall_s"]
-            t[f"particle-steps/s at >= 3000 particles >= 1.5e6 (wall){tag}"] = \
-                r["particle_steps_per_s"]
-            t[f"particle-steps/s at >= 3000 particles >= 1.5e6 (engine){tag}"] = \
-                r["engine_particle_steps_per_s"]
+        if v.startswith("target "):
+            groups.setdefault(v.split(" #")[0], []).append(r)
+    for v, rs in groups.items():
+        walls = [r["wall_s"] for r in rs]
+        best = min(rs, key=lambda r: r["wall_s"])
+        of = f" (best of {len(rs)}: {', '.join(f'{w:.2f}' for w in walls)} s)" \
+            if len(rs) > 1 else ""
+        if v == "target class scene 3 s":
+            t[f"class scene 3 s wall <= 1.5 s{of}"] = best["wall_s"]
+        if v == "target paper l0=0.02 3 s":
+            t[f"paper l0=0.02 3 s wall <= 10 s{of}"] = best["wall_s"]
+            t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run)"] = \
+                best["particle_steps_per_s"]
+            t["particle-steps/s at >= 3000 particles >= 1.5e6 (engine, same run)"] = \
+                best["engine_particle_steps_per_s"]
     s = [r for r in runs if r["case"] == "scaling" and r["backend"] == "numba"]
     s = [r for r in s if 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9]
     if len(s) >= 2:

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 import pytest
 
-from mps.bench import pareto, fit_exponent, primary_error
+from mps.bench import pareto, fit_exponent, primary_error, targets
 
 
 def test_pareto_front_keeps_only_undominated_points():
@@ -32,6 +32,20 @@ def test_fitted_exponent_of_a_power_law():
     n = np.array([500, 1000, 2000, 4000])
     assert fit_exponent(n, 3e-3 * n ** 1.5) == pytest.approx(1.5, rel=1e-12)
     assert math.isnan(fit_exponent([1000], [1.0]))
+
+
+def test_repeated_target_runs_report_the_best_and_list_every_run():
+    def rec(variant, wall, n=3721, steps=3000):
+        return dict(case="target", variant=variant, backend="numba", wall_s=wall,
+                    particle_steps_per_s=n * steps / wall,
+                    engine_particle_steps_per_s=n * steps / (0.9 * wall), errors={})
+    runs = [rec("target paper l0=0.02 3 s #1", 11.0), rec("target paper l0=0.02 3 s #2", 9.5),
+            rec("target paper l0=0.02 3 s #3", 10.2), rec("target class scene 3 s", 1.3)]
+    t = targets(runs, {})
+    assert t["paper l0=0.02 3 s wall <= 10 s (best of 3: 11.00, 9.50, 10.20 s)"] == 9.5
+    assert t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run)"] == \
+        pytest.approx(3721 * 3000 / 9.5)
+    assert t["class scene 3 s wall <= 1.5 s"] == 1.3
 
 
 def test_bench_rejects_contradictory_flags(tmp_path):
