@@ -24,7 +24,8 @@ source ('textbook', 'mixed'), and the weir's "model only what a scene needs" swi
 
 Baselines measured in the same run: a textbook mode (all-pairs neighbour search by
 `mps.neighbors.brute_force_pairs` and a dense direct solve, as the textbook program does)
-at small sizes, and numpy against numba at every size of the speed section.
+at small sizes, and numpy against numba at every size of the speed and scaling sections
+(with ``--full`` also at every size of the tank, dam-break and weir ladders).
 
 Timing: ``wall`` is the whole `mps.simulate.run` (gauges and checks included);
 ``engine`` is the time spent inside the backend's ``step`` only.  The one-time numba
@@ -251,13 +252,13 @@ GRIDS = {
         tank_height=0.5, tank_ratios=(10, 20, 30, 40, 50), tank_t_end=2.0,
         tank_extra=[("mixed+QC", ACCURATE, k) for k in (10, 20, 30, 40, 50)] +
                    [("mixed", MIXED, 40)],
-        tank_numpy=(10, 20),
+        tank_numpy=(10, 20, 30, 40, 50),
         mm_ratios=(10, 15, 20, 25, 30),
         mm_extra=[("mixed+QC", ACCURATE, k) for k in (10, 15, 20, 25, 30)],
-        mm_numpy=(10, 15),
+        mm_numpy=(10, 15, 20, 25, 30),
         weir_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02), weir_t_end=3.0,
         weir_extra=[("class mixed+QC", ACCURATE, 0.04), ("class mixed+QC", ACCURATE, 0.03)],
-        weir_switch_l0=0.04, weir_numpy=(0.08,),
+        weir_switch_l0=0.04, weir_numpy=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=300, textbook_db=(0.025, 0.0125, 0.01),
         textbook_steps=5, scaling_weir=(0.04, 0.03, 0.02, 0.015, 0.01), tol_ladder_l0=0.04,
         targets=True, target_repeats=3),
@@ -312,8 +313,6 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
         sc = dam_break("martin-moyce", l0=MM_A / k, **kw)
         add("mm", f"{name} a/l0={k}", fast, sc, MM_T_END, _mm_errors,
             snapshot_interval=MM_T_END)
-    if G["tol_ladder_l0"] is None:
-        pass
     # weir: l0 ladder of the class-scene switches, then switch ablation and tolerances
     T = G["weir_t_end"]
     snap = T / 4
