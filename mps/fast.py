@@ -43,7 +43,7 @@ from numba import njit
 from .errors import PressureSolveError
 from .pressure import NO_EQUATION, SURFACE, INNER
 from .scene import FLUID, WALL, DUMMY, GHOST
-from .step import StepInfo
+from .step import State, StepInfo
 from .operators import DIM
 
 
@@ -247,7 +247,8 @@ def _candidates(pos, kind, radius, soff, scol):
     Only pairs with a fluid particle are tested: every non-ghost i looks for fluid j in
     its 3x3 cells.  Because the relation is symmetric, writing those pairs transposed
     (row j gets i, i ascending) gives every fluid row complete and sorted; a wall row
-    merges its (sorted) fluid neighbours with its static list."""
+    merges its (sorted) fluid neighbours with its static list.  Returns (off, cand, the
+    longest row's length)."""
     n = pos.shape[0]
     base, cnt, tmp = _pass_one(pos, kind, radius, -1, FLUID)
     deg = np.zeros(n, np.int64)
@@ -289,7 +290,10 @@ def _candidates(pos, kind, radius, soff, scol):
                 cand[k] = scol[b]
                 b += 1
             k += 1
-    return off, cand
+    width = 0
+    for i in range(n):
+        width = max(width, off[i + 1] - off[i])
+    return off, cand, width
 
 
 @njit(cache=True, error_model="numpy")
@@ -301,6 +305,24 @@ def _static_changed(pos, kind, spos, skind):
                 and (kind[i] != skind[i] or pos[i, 0] != spos[i, 0] or pos[i, 1] != spos[i, 1]):
             return True
     return False
+
+
+@njit(cache=True, error_model="numpy")
+def _remember(pos, kind, ref, ghost_at_build):
+    """The reference state of a new list: positions, and who was a ghost."""
+    for i in range(pos.shape[0]):
+        ref[i, 0] = pos[i, 0]
+        ref[i, 1] = pos[i, 1]
+        ghost_at_build[i] = kind[i] == GHOST
+
+
+@njit(cache=True, error_model="numpy")
+def _gather_rows(pos, rows, m, out):
+    """out[:m] = pos[rows[:m]] (the positions of the system's rows, for the aggregates)."""
+    for k in range(m):
+        out[k, 0] = pos[rows[k], 0]
+        out[k, 1] = pos[rows[k], 1]
+    return out[:m]
 
 
 @njit(cache=True, error_model="numpy")
@@ -816,6 +838,7 @@ class NumbaBackend:
         self._cap = -1
         self._coff = None
         self._ref = np.empty((n, 2))
+        self.xy = np.empty((n, 2))
         self._soff = self._scol = None           # the static (wall) part of the list
         self._spos = np.empty((n, 2))
         self._skind = np.empty(n, np.int8)
@@ -842,12 +865,10 @@ class NumbaBackend:
                 self._soff, self._scol = _static_list(pos, kind, R)
                 self._spos[:] = pos
                 self._skind[:] = kind
-            self._coff, self._cand = _candidates(pos, kind, R, self._soff, self._scol)
-            self._ref[:] = pos
-            self._ghost[:] = kind == GHOST
+            self._coff, self._cand, width = _candidates(pos, kind, R, self._soff, self._scol)
+            _remember(pos, kind, self._ref, self._ghost)
             self.rebuilds += 1
             cap = len(self._cand)
-            width = int(np.max(np.diff(self._coff))) if len(self._coff) > 1 else 0
             if width > len(self.tmpj):
                 self.tmpj = np.empty(2 * width, np.int32)
                 self.tmpd = np.empty(2 * width)
@@ -860,7 +881,6 @@ class NumbaBackend:
         return self._coff, self._cand
 
     def step(self, state, dt):
-        from .step import State
         P, C = self.params, self.c
         pos, vel = state.pos, state.vel
         if pos.shape[0] != self._n:
@@ -905,7 +925,8 @@ class NumbaBackend:
             # it hands small systems (m < MIN_ROWS) to the same _pcg_sgs as below
             iters, res, ok = self._solve_twolevel(
                 m, self.ptr, self.mid, self.col, self.vs, self.sq, self.b, self.x,
-                pos2[self.rows[:m]], P.l0, P.cg_tol, P.cg_maxiter, self.tlwork)
+                _gather_rows(pos2, self.rows, m, self.xy), P.l0, P.cg_tol, P.cg_maxiter,
+                self.tlwork)
         else:
             w = self.work
             iters, res, ok = _pcg_sgs(m, self.ptr, self.mid, self.col, self.vs, self.sq,

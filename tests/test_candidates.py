@@ -33,8 +33,10 @@ def brute_rows(pos, kind, radius):
 
 def list_rows(pos, kind, radius):
     soff, scol = _static_list(pos, kind, radius)
-    off, cand = _candidates(pos, kind, radius, soff, scol)
-    return [cand[off[i]:off[i + 1]] for i in range(len(kind))]
+    off, cand, width = _candidates(pos, kind, radius, soff, scol)
+    rows = [cand[off[i]:off[i + 1]] for i in range(len(kind))]
+    assert width == max(len(r) for r in rows)
+    return rows
 
 
 def mixed_scene(seed):
