@@ -339,8 +339,10 @@ def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, 
     ok = False
     starts = 0
     while True:
-        # x~ = K^-T y (in t), u = D^-1/2 b - A~ x~ and |b - A x| = |D^1/2 u|
-        _upper_solve(m, ptr, mid, col, vs, yh, t)
+        # x~ = K^-T y (in t; on the first pass t holds x~ already), u = D^-1/2 b - A~ x~
+        # and |b - A x| = |D^1/2 u|
+        if starts > 0 or it > 0:
+            _upper_solve(m, ptr, mid, col, vs, yh, t)
         _matvec(m, ptr, col, vs, t, u)
         tn = 0.0
         for k in range(m):
