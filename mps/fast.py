@@ -5,9 +5,11 @@ Stage by stage it computes what the numpy reference computes (tests hold the two
 
 - one **Verlet candidate list** (radius re_lap + skin, rows sorted by particle index)
   serves all three neighbour searches of a step (r^k for viscosity, r* for collisions,
-  r** for density, pressure and gradient).  Before each use the kernels check that no
-  awake particle has moved more than skin/2 since the list was built, and rebuild it at
-  the current positions when one has: every pair within re_lap is therefore always found.
+  r** for density, pressure and gradient).  Before each use `_moved` checks that no pair
+  can have closed in by the skin since the list was built (fluid displacements relative
+  to their common centre under skin/2, and absolute under the skin against walls, which
+  do not move), and the list is rebuilt at the current positions when one may have:
+  every pair within re_lap is therefore always found.
   Because each row is sorted by index, the sums run in the same order whenever the list
   was built, so the results do not depend on the rebuild schedule.  Walls and dummies do
   not move: their pairs among themselves are found once (`_static_list`), a rebuild tests
@@ -204,9 +206,9 @@ def _static_list(pos, kind, radius):
     rebuilds it if a wall's or dummy's position or kind differs from the one it was built
     for)."""
     n = pos.shape[0]
-    stat = np.empty(n, np.int8)     # 1: wall or dummy, GHOST otherwise (left out)
+    stat = np.empty(n, np.int8)     # walls and dummies as one kind, the rest left out
     for i in range(n):
-        stat[i] = 1 if (kind[i] == WALL or kind[i] == DUMMY) else GHOST
+        stat[i] = WALL if (kind[i] == WALL or kind[i] == DUMMY) else GHOST
     base, cnt, tmp = _pass_one(pos, stat, radius, -1, -1)
     soff = np.zeros(n + 1, np.int64)
     for i in range(n):
@@ -326,16 +328,54 @@ def _gather_rows(pos, rows, m, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _moved(pos, ref, awake, lim2, ghost_at_build):
-    """True if an awake particle has moved at least sqrt(lim2) from ``ref``, or was a
-    ghost (left out of the list) when the list was built."""
-    for i in range(pos.shape[0]):
+def _moved(pos, ref, kind, awake, skin, ghost_at_build):
+    """True if the candidate list built at ``ref`` (radius re_lap + ``skin``) may miss a
+    pair now within re_lap, i.e. the list must be rebuilt.
+
+    A pair i, j now closer than re_lap was closer than re_lap + |d_i - d_j| at ``ref``
+    (d = displacement since then), so the list holds every such pair while
+    |d_i - d_j| < skin for every pair that can meet:
+    - fluid and fluid: |d_i - d_j| <= |d_i - c| + |d_j - c| for any vector c; with c the
+      centre of the box around every awake fluid displacement, it suffices that
+      |d - c| < skin/2 for each of them (a surge moving as a body shifts c, not d - c);
+    - fluid and a wall or dummy, which do not move: |d_i| < skin.
+    Any awake wall or dummy that moved, or an awake particle that was a ghost (left out of
+    the list) when it was built, forces a rebuild."""
+    n = pos.shape[0]
+    lox = np.inf
+    loy = np.inf
+    hix = -np.inf
+    hiy = -np.inf
+    for i in range(n):
         if awake[i]:
             if ghost_at_build[i]:
                 return True
             dx = pos[i, 0] - ref[i, 0]
             dy = pos[i, 1] - ref[i, 1]
-            if dx * dx + dy * dy >= lim2:
+            if kind[i] != FLUID:
+                if dx != 0.0 or dy != 0.0:
+                    return True
+                continue
+            lox = min(lox, dx)
+            hix = max(hix, dx)
+            loy = min(loy, dy)
+            hiy = max(hiy, dy)
+    if hix < lox:
+        return False
+    cx = 0.5 * (lox + hix)
+    cy = 0.5 * (loy + hiy)
+    # a margin far above round-off keeps both tests conservative
+    lim_rel = (0.5 * skin) ** 2 * (1 - 1e-9)
+    lim_abs = skin * skin * (1 - 1e-9)
+    for i in range(n):
+        if awake[i] and kind[i] == FLUID:
+            dx = pos[i, 0] - ref[i, 0]
+            dy = pos[i, 1] - ref[i, 1]
+            if dx * dx + dy * dy >= lim_abs:
+                return True
+            ex = dx - cx
+            ey = dy - cy
+            if ex * ex + ey * ey >= lim_rel:
                 return True
     return False
 
@@ -857,9 +897,7 @@ class NumbaBackend:
 
     def _list_for(self, pos, kind, awake):
         """The candidate list, rebuilt at ``pos`` if it is missing or stale."""
-        lim = 0.5 * self.skin
-        if self._coff is None or _moved(pos, self._ref, awake, lim * lim * (1 - 1e-9),
-                                        self._ghost):
+        if self._coff is None or _moved(pos, self._ref, kind, awake, self.skin, self._ghost):
             R = self.params.re_lap + self.skin
             if self._soff is None or _static_changed(pos, kind, self._spos, self._skind):
                 self._soff, self._scol = _static_list(pos, kind, R)
