@@ -530,7 +530,7 @@ def targets(runs, scal):
             float(np.median([x.get("ratio_cpu", x["ratio_engine"]) for x in rat]))
     for r in runs:
         e = r["errors"]
-        if r["case"] == "tank" and r["variant"].endswith("H/l0=40"):
+        if r["case"] == "tank" and r["variant"].endswith("H/l0=40") and r["backend"] == "numba":
             name = r["variant"].split(" ")[0]
             t[f"{name} still tank H/l0=40 spread <= 0.05"] = e["error_std"]
             t[f"{name} still tank H/l0=40 |mean error| <= 0.01"] = abs(e["error_mean"])

@@ -102,9 +102,9 @@ def _cell_grid(pos, kind, radius, pick):
     """Square cells of side ``radius`` over the non-ghost particles' bounding box and a
     counting sort of the particles of kind ``pick`` (-1: every non-ghost) into them.
     Returns (ncx, ncy, cell_of, start, items, xs, ys): ``cell_of[i]`` is the cell of every
-    non-ghost i (-1 for ghosts and non-finite positions), cell c = cx ncy + cy holds ``items[start[c]:start[c+1]]``
-    (in index order; ``xs``, ``ys`` their coordinates), so the three cells cy-1..cy+1 of a
-    column are contiguous."""
+    non-ghost i (-1 for ghosts and non-finite positions), cell c = cx ncy + cy holds
+    ``items[start[c]:start[c+1]]`` (in index order; ``xs``, ``ys`` their coordinates), so
+    the three cells cy-1..cy+1 of a column are contiguous."""
     n = pos.shape[0]
     xmin = np.inf
     ymin = np.inf
