@@ -42,9 +42,11 @@ def test_repeated_target_runs_report_the_best_and_list_every_run():
     runs = [rec("target paper l0=0.02 3 s #1", 11.0), rec("target paper l0=0.02 3 s #2", 9.5),
             rec("target paper l0=0.02 3 s #3", 10.2), rec("target class scene 3 s", 1.3)]
     # the still-tank accuracy targets read the numba row, not the numpy row of the same size
-    runs += [dict(case="tank", variant="textbook H/l0=40", backend=b, wall_s=1.0,
-                  errors=dict(error_std=e, error_mean=0.01)) for b, e in (("numba", 0.5),
-                                                                          ("numpy", 0.4))]
+    runs += [dict(case="tank", variant="textbook H/l0=40", backend=b, wall_s=1.0, l0=0.0125,
+                  n_particles=2176, engine_ms_per_step=ms, engine_cpu_ms_per_step=ms,
+                  ms_per_step=ms,
+                  errors=dict(error_std=e, error_mean=0.01))
+             for b, e, ms in (("numba", 0.5, 1.0), ("numpy", 0.4, 4.0))]
     t = targets(runs, {})
     assert t["textbook still tank H/l0=40 spread <= 0.05"] == 0.5
     assert t["paper l0=0.02 3 s wall <= 10 s (best of 3: 11.00, 9.50, 10.20 s)"] == 9.5
