@@ -98,6 +98,25 @@ def _active(kind, pos, idle, R, out):
 
 
 @njit(cache=True, error_model="numpy")
+def _grid_box(xy, take, h):
+    """A grid of square cells of side ``h`` over the points ``xy[i]`` with ``take[i]`` (all
+    finite): its lower corner and its number of cells in x and y; (0, 0, 1, 1) for none."""
+    xmin = np.inf
+    ymin = np.inf
+    xmax = -np.inf
+    ymax = -np.inf
+    for i in range(take.shape[0]):
+        if take[i]:
+            xmin = min(xmin, xy[i, 0])
+            xmax = max(xmax, xy[i, 0])
+            ymin = min(ymin, xy[i, 1])
+            ymax = max(ymax, xy[i, 1])
+    if xmax < xmin:
+        xmin = xmax = ymin = ymax = 0.0
+    return xmin, ymin, int((xmax - xmin) / h) + 1, int((ymax - ymin) / h) + 1
+
+
+@njit(cache=True, error_model="numpy")
 def _cell_grid(pos, kind, radius, pick):
     """Square cells of side ``radius`` over the non-ghost particles' bounding box and a
     counting sort of the particles of kind ``pick`` (-1: every non-ghost) into them.
@@ -106,24 +125,12 @@ def _cell_grid(pos, kind, radius, pick):
     ``items[start[c]:start[c+1]]`` (in index order; ``xs``, ``ys`` their coordinates), so
     the three cells cy-1..cy+1 of a column are contiguous."""
     n = pos.shape[0]
-    xmin = np.inf
-    ymin = np.inf
-    xmax = -np.inf
-    ymax = -np.inf
     # a particle whose position is not finite (a run gone unstable within this step; the
     # run loop names it after the step) is in no cell
     inside = np.empty(n, np.bool_)
     for i in range(n):
         inside[i] = kind[i] != GHOST and np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
-        if inside[i]:
-            xmin = min(xmin, pos[i, 0])
-            xmax = max(xmax, pos[i, 0])
-            ymin = min(ymin, pos[i, 1])
-            ymax = max(ymax, pos[i, 1])
-    if xmax < xmin:
-        xmin = xmax = ymin = ymax = 0.0
-    ncx = int((xmax - xmin) / radius) + 1
-    ncy = int((ymax - ymin) / radius) + 1
+    xmin, ymin, ncx, ncy = _grid_box(pos, inside, radius)
     cell_of = np.full(n, -1, np.int64)
     start = np.zeros(ncx * ncy + 1, np.int64)
     for i in range(n):

@@ -59,7 +59,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .fast import _pcg_sgs, _lower_solve, _upper_solve, _true_norm, _rhs_norm
+from .fast import _pcg_sgs, _lower_solve, _upper_solve, _true_norm, _rhs_norm, _grid_box
 
 #: below this many unknowns `solve_twolevel` hands the system to `_pcg_sgs`: measured on
 #: the weir scene, the two-level solver is 10-25% faster at m ~ 600 while the surge runs
@@ -78,22 +78,12 @@ def _aggregate(m, xy, h, agg, cellkey):
     ``cellkey`` (length m) is scratch.  Returns mc."""
     if m == 0:
         return 0
-    xmin = np.inf
-    ymin = np.inf
-    xmax = -np.inf
-    ymax = -np.inf
+    finite = np.empty(m, np.bool_)
     for k in range(m):
-        if np.isfinite(xy[k, 0]) and np.isfinite(xy[k, 1]):
-            xmin = min(xmin, xy[k, 0])
-            xmax = max(xmax, xy[k, 0])
-            ymin = min(ymin, xy[k, 1])
-            ymax = max(ymax, xy[k, 1])
-    if xmax < xmin:
-        xmin = xmax = ymin = ymax = 0.0
-    ncx = int((xmax - xmin) / h) + 1
-    ncy = int((ymax - ymin) / h) + 1
+        finite[k] = np.isfinite(xy[k, 0]) and np.isfinite(xy[k, 1])
+    xmin, ymin, ncx, ncy = _grid_box(xy, finite, h)
     for k in range(m):
-        if np.isfinite(xy[k, 0]) and np.isfinite(xy[k, 1]):
+        if finite[k]:
             cx = min(int((xy[k, 0] - xmin) / h), ncx - 1)
             cy = min(int((xy[k, 1] - ymin) / h), ncy - 1)
         else:
