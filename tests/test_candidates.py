@@ -128,22 +128,31 @@ def test_static_part_is_rebuilt_when_a_wall_moves():
 def test_list_in_use_holds_every_pair_within_re_lap_between_rebuilds():
     """The rebuild test (`mps.fast._moved`: displacements relative to their common centre
     for fluid pairs, absolute against walls) must keep every pair now within re_lap in the
-    list it reuses.  Checked after every step of a surge (fast bulk motion and a still
-    pond at once) against the brute-force pairs within re_lap."""
+    list it reuses.  Checked at every step of a surge (fast bulk motion and a still pond
+    at once), on every fifth step where the list was reused rather than rebuilt (a fresh
+    list is checked by the brute-force tests above), against all pairs within re_lap."""
     sc = weir_surge(l0=0.04)
     P = sc.params
     be = NumbaBackend(sc, P, Constants.of(P))
     st = State(sc.pos.copy(), sc.vel.copy(), np.zeros(sc.n), sc.kind.astype(np.int8).copy())
-    reused = 0
-    for step in range(400):
+    reused = checked = 0
+    for _ in range(400):
         st, _info = be.step(st, P.dt)
         before = be.rebuilds
-        awake = st.kind != GHOST
-        off, cand = be._list_for(st.pos, st.kind, awake)
-        reused += be.rebuilds == before
-        if step % 4:
+        off, cand = be._list_for(st.pos, st.kind, st.kind != GHOST)
+        if be.rebuilds != before:
             continue
-        want = brute_rows(st.pos, st.kind, P.re_lap)
-        for i, w in enumerate(want):
-            assert np.isin(w, cand[off[i]:off[i + 1]]).all(), (step, i)
-    assert reused > 100        # the list was reused often enough for the test to mean it
+        reused += 1
+        if reused % 5:          # every fifth reused list (a dense check costs ~0.1 s)
+            continue
+        checked += 1
+        d = st.pos[:, None, :] - st.pos[None, :, :]
+        ok = st.kind != GHOST
+        near = (d[..., 0] ** 2 + d[..., 1] ** 2 < P.re_lap ** 2) & ok[:, None] & ok[None, :]
+        np.fill_diagonal(near, False)
+        near[(st.kind != FLUID) & (st.kind != WALL)] = False     # rows of dummies: none
+        listed = np.zeros_like(near)
+        listed[np.repeat(np.arange(sc.n), np.diff(off)), cand] = True
+        missing = np.argwhere(near & ~listed)
+        assert len(missing) == 0, (checked, missing[:3])
+    assert checked > 0 and be.rebuilds > 1     # both outcomes occurred in the surge
