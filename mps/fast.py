@@ -391,9 +391,16 @@ def _moved(pos, ref, kind, awake, skin, ghost_at_build):
 def _visc_predict(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out, vel_out):
     """Stages 1-2: a = nu <lap u> + g (6) over every awake neighbour; u* = u + dt a;
     r* = r + dt u* (fluid only).  ``coef`` = nu 2d/(lambda0 n0_lap)."""
-    n = pos.shape[0]
+    _visc_rows(0, pos.shape[0], pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt,
+               pos_out, vel_out)
+
+
+@njit(cache=True, error_model="numpy")
+def _visc_rows(lo, hi, pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out,
+               vel_out):
+    """`_visc_predict` for the particles lo..hi-1 (rows are independent)."""
     re2 = re * re
-    for i in range(n):
+    for i in range(lo, hi):
         if kind[i] != FLUID:
             pos_out[i, 0] = pos[i, 0]
             pos_out[i, 1] = pos[i, 1]
@@ -430,9 +437,16 @@ def _collision(pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out)
 
     As in the textbook (and `mps.step.collision`): i's neighbours in index order (the
     candidate rows are sorted), u_i updated as it goes, u_j read from before the stage."""
-    n = pos.shape[0]
+    _collision_rows(0, pos.shape[0], pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out,
+                    vel_out)
+
+
+@njit(cache=True, error_model="numpy")
+def _collision_rows(lo, hi, pos, vel, kind, awake, coff, cand, dcol, e, dt, pos_out, vel_out):
+    """`_collision` for the particles lo..hi-1 (each row reads u_j from before the stage,
+    so rows are independent)."""
     d2col = dcol * dcol
-    for i in range(n):
+    for i in range(lo, hi):
         vx = vel[i, 0]
         vy = vel[i, 1]
         if kind[i] == FLUID:
@@ -476,16 +490,27 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
     class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga mix with
     div u* over non-dummy j, fluid velocities only).
     Returns (n_surface, n_inner, n_fluid_inner)."""
-    n = pos.shape[0]
-    r2 = radius * radius
-    kn = 0
     off[0] = 0
+    kn, ns, ni, nfi = _density_rows(0, pos.shape[0], 0, pos, vel, kind, awake, coff, cand,
+                                    radius, re_n, n0, beta, mixed, gamma, mw, dt, off, offn,
+                                    nbr, inv, tmpj, tmpd, n_out, bc, b_all)
+    return ns, ni, nfi
+
+
+@njit(cache=True, error_model="numpy")
+def _density_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand, radius, re_n, n0, beta,
+                  mixed, gamma, mw, dt, off, offn, nbr, inv, tmpj, tmpd, n_out, bc, b_all):
+    """`_neighbours_density` for the particles lo..hi-1, their neighbours written from
+    ``nbr[kn]`` on (``off[i + 1]`` and ``offn[i]`` for i in lo..hi-1; ``off[lo]`` is the
+    caller's).  Returns (entries end, n_surface, n_inner, n_fluid_inner) of these rows."""
+    r2 = radius * radius
     ns = 0
     ni = 0
     nfi = 0
-    for i in range(n):
+    for i in range(lo, hi):
         s = 0.0
         ki = kind[i]
+        start = kn
         if awake[i] and ki != DUMMY:
             x = pos[i, 0]
             y = pos[i, 1]
@@ -537,7 +562,7 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
             if ki != DUMMY:
                 uix = vel[i, 0] if ki == FLUID else 0.0
                 uiy = vel[i, 1] if ki == FLUID else 0.0
-                for q in range(off[i], offn[i]):
+                for q in range(start, offn[i]):
                     j = nbr[q]
                     if kind[j] != DUMMY:
                         ir = inv[q]
@@ -550,7 +575,7 @@ def _neighbours_density(pos, vel, kind, awake, coff, cand, radius, re_n, n0, bet
             b_all[i] = -(1.0 - mw) * div / dt + mw * (s - n0) / (n0 * dt * dt)
         else:
             b_all[i] = gamma / (dt * dt) * (s - n0) / n0
-    return ns, ni, nfi
+    return kn, ns, ni, nfi
 
 
 @njit(cache=True, error_model="numpy")
@@ -851,10 +876,20 @@ class NumbaBackend:
     ``skin`` (in l0) is the Verlet skin of the candidate list; ``rebuilds`` counts the
     list builds (diagnostics).  ``two_level`` solves systems of `mps.twolevel.MIN_ROWS`
     rows or more with the two-level (coarse-grid) PCG of `mps.twolevel`, smaller ones
-    with `_pcg_sgs`; False: always `_pcg_sgs`."""
+    with `_pcg_sgs`; False: always `_pcg_sgs`.  ``threads`` (1 to 64) > 1 runs the row
+    kernels and the pressure solve on that many threads (`mps.threaded`); the default 1
+    is the serial path."""
     name = "numba"
 
-    def __init__(self, scene, params, consts, skin=0.6, two_level=True):
+    def __init__(self, scene, params, consts, skin=0.6, two_level=True, threads=1):
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
+                or not 1 <= threads <= 64:
+            raise ValueError(f"threads={threads!r} is out of range; threads must be an "
+                             f"integer in [1, 64]")
+        self.threads = int(threads)
+        self._bf = np.zeros(self.threads + 1, np.int64)   # ranges of equal fluid work
+        self._ba = np.zeros(self.threads + 1, np.int64)   # ranges of equal row work
+        self._ends = np.zeros(self.threads, np.int64)
         self.params, self.c = params, consts
         g = np.asarray(scene.gravity_dir, dtype=float) * params.g
         self.gx, self.gy = float(g[0]), float(g[1])
@@ -901,6 +936,10 @@ class NumbaBackend:
         self.two_level = two_level
         self.tlwork = TwoLevelWork()
         self._solve_twolevel = solve_twolevel
+        self._threaded = None
+        if self.threads > 1:
+            from . import threaded                       # (it builds on this module)
+            self._threaded = threaded
 
     def _list_for(self, pos, kind, awake):
         """The candidate list, rebuilt at ``pos`` if it is missing or stale."""
@@ -914,9 +953,12 @@ class NumbaBackend:
             _remember(pos, kind, self._ref, self._ghost)
             self.rebuilds += 1
             cap = len(self._cand)
-            if width > len(self.tmpj):
-                self.tmpj = np.empty(2 * width, np.int32)
-                self.tmpd = np.empty(2 * width)
+            if self.threads * width > len(self.tmpj):
+                self.tmpj = np.empty(2 * self.threads * width, np.int32)
+                self.tmpd = np.empty(2 * self.threads * width)
+            if self._threaded is not None:
+                self._threaded.balanced_bounds(self._coff, kind, True, self._bf)
+                self._threaded.balanced_bounds(self._coff, kind, False, self._ba)
             if cap > self._cap:
                 self._cap = int(cap * 1.25) + 16
                 self.nbr = np.empty(self._cap, np.int32)
@@ -939,21 +981,35 @@ class NumbaBackend:
         coff, cand = self._list_for(pos, kind, awake)
         coef_visc = P.nu * 2 * DIM / (C.lambda0 * C.n0_lap)
         pos1, vel1 = self.pos1, self.vel1
-        _visc_predict(pos, vel, kind, awake, coff, cand, P.re_lap, coef_visc, self.gx,
-                      self.gy, dt, pos1, vel1)
+        threaded = self._threaded
+        par = threaded is not None
+        if par:
+            threaded.visc_predict(self._bf, pos, vel, kind, awake, coff, cand, P.re_lap,
+                                  coef_visc, self.gx, self.gy, dt, pos1, vel1)
+        else:
+            _visc_predict(pos, vel, kind, awake, coff, cand, P.re_lap, coef_visc, self.gx,
+                          self.gy, dt, pos1, vel1)
         # 3 at r*
         coff, cand = self._list_for(pos1, kind, awake)
         pos2, vel2 = self.pos2, self.vel2
-        _collision(pos1, vel1, kind, awake, coff, cand, P.collision_distance, P.restitution,
-                   dt, pos2, vel2)
+        if par:
+            threaded.collision(self._bf, pos1, vel1, kind, awake, coff, cand,
+                               P.collision_distance, P.restitution, dt, pos2, vel2)
+        else:
+            _collision(pos1, vel1, kind, awake, coff, cand, P.collision_distance,
+                       P.restitution, dt, pos2, vel2)
         # 4-10 at r**
         coff, cand = self._list_for(pos2, kind, awake)
         off, offn, nbr, inv = self.off, self.offn, self.nbr, self.inv
         mixed = P.source == "mixed"
-        n_surface, n_inner, n_fluid_inner = _neighbours_density(
-            pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta, mixed,
-            P.gamma, P.mixed_weight, dt, off, offn, nbr, inv, self.tmpj, self.tmpd,
-            self.n_star, self.bc, self.b_all)
+        args = (pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta, mixed,
+                P.gamma, P.mixed_weight, dt, off, offn, nbr, inv, self.tmpj, self.tmpd,
+                self.n_star, self.bc, self.b_all)
+        if par:
+            n_surface, n_inner, n_fluid_inner = threaded.neighbours_density(
+                self._ba, *args, self._ends)
+        else:
+            n_surface, n_inner, n_fluid_inner = _neighbours_density(*args)
         a_coef = 2 * DIM / (C.n0_lap * C.lambda0) / P.rho
         own = self._last_p is not None and state.p is self._last_p
         if not own:

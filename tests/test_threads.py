@@ -1,0 +1,115 @@
+"""The numba path on two threads (`mps.threaded`, ``NumbaBackend(threads=2)``).
+
+The row kernels compute every row as the serial ones do, only on two ranges of particles
+at once, so they are held *bitwise* equal to the serial kernels (no tolerance).  The
+pressure solve on two threads orders the unknowns differently (two blocks and their
+separator), so its solution differs from the serial one by the solver tolerance only; it
+is checked against a dense direct solve (see `tests/test_twolevel.py` for the
+tolerance argument).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mps import fast, threaded
+from mps.fast import NumbaBackend
+from mps.scenes import dam_break
+from mps.scenes.weir import weir_surge
+from mps.step import Constants, State
+
+
+def _stepped(scene, steps, params=None):
+    P = scene.params if params is None else params
+    be = NumbaBackend(scene, P, Constants.of(P))
+    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
+               scene.kind.astype(np.int8).copy())
+    for _ in range(steps):
+        st, _ = be.step(st, P.dt)
+    return be, st, P
+
+
+def test_balanced_bounds_split_the_work_evenly():
+    kind = np.array([0] * 6 + [1] * 6, np.int8)            # fluid first, then walls
+    rows = np.array([4, 4, 4, 4, 4, 4, 1, 1, 1, 1, 1, 1])   # a fluid row costs 4x
+    coff = np.concatenate([[0], np.cumsum(rows)])
+    out = np.zeros(3, np.int64)
+    threaded.balanced_bounds(coff, kind, True, out)
+    assert list(out) == [0, 3, 12]                          # 3 fluid rows each
+    threaded.balanced_bounds(coff, kind, False, out)
+    assert list(out) == [0, 4, 12]                          # 16 of 30 candidates, 14
+    many = np.zeros(17, np.int64)                           # more ranges than rows
+    threaded.balanced_bounds(coff, kind, False, many)
+    assert many[0] == 0 and many[-1] == 12 and np.all(np.diff(many) >= 0)
+
+
+@pytest.mark.parametrize("case", ["weir", "dam-break mixed"])
+def test_row_kernels_on_two_ranges_equal_the_serial_ones_bitwise(case):
+    if case == "weir":
+        scene = weir_surge(l0=0.04)
+        be, st, P = _stepped(scene, 40)
+    else:
+        scene = dam_break(l0=0.02)
+        P = scene.params.replace(source="mixed", compressibility=1e-8)
+        be, st, P = _stepped(scene, 40, P)
+    C = Constants.of(P)
+    kind = st.kind.astype(np.int8)
+    awake = be.awake
+    fast._active(kind, st.pos, P.idle_walls, 2 * P.re_lap + P.l0, awake)
+    coff, cand = be._list_for(st.pos, kind, awake)
+    n = scene.n
+    bf, ba = np.zeros(3, np.int64), np.zeros(3, np.int64)
+    threaded.balanced_bounds(coff, kind, True, bf)
+    threaded.balanced_bounds(coff, kind, False, ba)
+    assert 0 < bf[1] < n and 0 < ba[1] < n                  # two non-empty ranges
+    coef = P.nu * 2 * fast.DIM / (C.lambda0 * C.n0_lap)
+    out = [np.empty((n, 2)) for _ in range(4)]
+    fast._visc_predict(st.pos, st.vel, kind, awake, coff, cand, P.re_lap, coef, be.gx,
+                       be.gy, P.dt, out[0], out[1])
+    threaded.visc_predict(bf, st.pos, st.vel, kind, awake, coff, cand, P.re_lap, coef,
+                          be.gx, be.gy, P.dt, out[2], out[3])
+    assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
+    pos1, vel1 = out[0], out[1]
+    col = [np.empty((n, 2)) for _ in range(4)]
+    fast._collision(pos1, vel1, kind, awake, coff, cand, P.collision_distance,
+                    P.restitution, P.dt, col[0], col[1])
+    threaded.collision(bf, pos1, vel1, kind, awake, coff, cand, P.collision_distance,
+                       P.restitution, P.dt, col[2], col[3])
+    assert np.array_equal(col[0], col[2]) and np.array_equal(col[1], col[3])
+    pos2, vel2 = col[0], col[1]
+    coff, cand = be._list_for(pos2, kind, awake)
+    threaded.balanced_bounds(coff, kind, False, ba)
+    width = int(np.max(np.diff(coff)))
+    res = []
+    for par in (False, True):
+        cap = len(cand)
+        arrays = dict(off=np.full(n + 1, -7, np.int64), offn=np.full(n, -7, np.int64),
+                      nbr=np.full(cap, -7, np.int32), inv=np.full(cap, np.nan),
+                      n_out=np.full(n, np.nan), bc=np.full(n, 9, np.int8),
+                      b_all=np.full(n, np.nan))
+        tmpj, tmpd = np.empty(2 * width, np.int32), np.empty(2 * width)
+        a = arrays
+        args = (pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta,
+                P.source == "mixed", P.gamma, P.mixed_weight, P.dt, a["off"], a["offn"],
+                a["nbr"], a["inv"], tmpj, tmpd, a["n_out"], a["bc"], a["b_all"])
+        if par:
+            counts = threaded.neighbours_density(ba, *args, np.zeros(2, np.int64))
+        else:
+            counts = fast._neighbours_density(*args)
+        res.append((counts, arrays))
+    (c0, a0), (c1, a1) = res
+    assert tuple(c0) == tuple(c1)
+    nnz = a0["off"][n]
+    assert nnz > 0 and a1["off"][n] == nnz
+    for key in ("off", "offn", "n_out", "bc", "b_all"):
+        assert np.array_equal(a0[key], a1[key]), key
+    assert np.array_equal(a0["nbr"][:nnz], a1["nbr"][:nnz])
+    assert np.array_equal(a0["inv"][:nnz], a1["inv"][:nnz])
+
+
+@pytest.mark.parametrize("threads", [0, -1, 65, 1.5, True, "2"])
+def test_threads_out_of_range_is_a_clear_error(threads):
+    scene = weir_surge(l0=0.08)
+    P = scene.params
+    with pytest.raises(ValueError, match=r"threads=.* must be an integer in \[1, 64\]"):
+        NumbaBackend(scene, P, Constants.of(P), threads=threads)
