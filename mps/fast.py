@@ -579,12 +579,70 @@ def _density_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand, radius, re_n, n
 
 
 @njit(cache=True, error_model="numpy")
+def _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks):
+    """The numbering of `_assemble` for a solve on K = len(cuts) + 1 threads.
+
+    Group c of an inner particle: the number of ``cuts`` at or left of its x.  A particle
+    of group c > 0 with an inner neighbour of a lower group goes to the separator (group
+    K).  Then no two rows of different blocks 0..K-1 are coupled (a pair of blocks c' < c
+    coupled would put the row of c in the separator), so their triangular sweeps are
+    independent, and the separator, numbered last, closes each sweep: a forward sweep
+    does the blocks at once and then the separator, a backward sweep the reverse.
+    Writes ``local`` (-1 off the system), ``rows`` and ``blocks``; returns m."""
+    n = bc.shape[0]
+    K = cuts.shape[0] + 1
+    count = np.zeros(K + 1, np.int64)
+    for i in range(n):
+        if bc[i] != INNER:
+            local[i] = -1
+            continue
+        xi = pos[i, 0]
+        g = 0
+        while g < K - 1 and xi >= cuts[g]:
+            g += 1
+        local[i] = g
+    for i in range(n):
+        g = local[i]
+        if g > 0 and pos[i, 0] < cuts[g - 1] + re_lap:
+            for q in range(off[i], off[i + 1]):
+                j = nbr[q]
+                gj = local[j]
+                if bc[j] == INNER and gj < g and gj != K:
+                    g = K
+                    break
+            local[i] = g
+        if g >= 0:
+            count[g] += 1
+    blocks[0] = 0
+    for g in range(K + 1):
+        blocks[g + 1] = blocks[g] + count[g]
+    m = blocks[K + 1]
+    for g in range(K + 1):
+        count[g] = blocks[g]
+    for i in range(n):
+        g = local[i]
+        if g >= 0:
+            k = count[g]
+            count[g] += 1
+            local[i] = k
+            rows[k] = i
+    return m
+
+
+@njit(cache=True, error_model="numpy")
 def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
-              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
+              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv,
+              pos, cuts, blocks):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
     with the Dirichlet-connectivity search of stage 8 (``conn`` by row),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
     first in each row, then the upper ones; ``mid[k]`` splits them.
+
+    With K - 1 ``cuts`` (x positions, increasing; none for the serial path) the rows are
+    numbered for a solve on K threads (`_block_order`): block c holds the inner particles
+    between cuts c-1 and c that have no inner neighbour in a lower block, in index order;
+    the separator, last, holds the rest.  ``blocks`` (length K + 2) gets the bounds:
+    block c is rows blocks[c]:blocks[c+1], the separator blocks[K]:m.
 
     Unscaled: off-diagonal -c_ij = -a w(r_ij) to inner neighbours; diagonal d_i = sum c_ij
     over every non-dummy neighbour + diag_add (compressibility/dt^2), doubled if not
@@ -593,14 +651,20 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
     2 x1 - x2 of the last two solutions, 1 the last one x1, 0 the state's P.
     Returns (m, n_unconnected)."""
     n = bc.shape[0]
-    m = 0
-    for i in range(n):
-        if bc[i] == INNER:
-            local[i] = m
-            rows[m] = i
-            m += 1
-        else:
-            local[i] = -1
+    if cuts.shape[0] == 0:
+        m = 0
+        for i in range(n):
+            if bc[i] == INNER:
+                local[i] = m
+                rows[m] = i
+                m += 1
+            else:
+                local[i] = -1
+        blocks[0] = 0
+        blocks[1] = m
+        blocks[2] = m
+    else:
+        m = _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks)
     n_unconn = 0
     p = 0
     ptr[0] = 0
@@ -623,10 +687,10 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
             lj = local[j]
             col[p] = lj
             vs[p] = c
-            p += inner & (j < i)
+            p += inner & (lj < k)
             tj[nu] = lj
             tv[nu] = c
-            nu += inner & (j > i)
+            nu += inner & (lj > k)
         mid[k] = p
         for q in range(nu):
             col[p] = tj[q]
@@ -680,7 +744,13 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
 @njit(cache=True, error_model="numpy")
 def _lower_solve(m, ptr, mid, col, vs, y, s):
     """(I - V_lower) s = y, forward."""
-    for k in range(m):
+    _lower_rows(0, m, ptr, mid, col, vs, y, s)
+
+
+@njit(cache=True, error_model="numpy")
+def _lower_rows(lo, hi, ptr, mid, col, vs, y, s):
+    """Rows lo..hi-1 of the forward sweep of `_lower_solve` (earlier rows done)."""
+    for k in range(lo, hi):
         acc = y[k]
         for q in range(ptr[k], mid[k]):
             acc += vs[q] * s[col[q]]
@@ -690,7 +760,13 @@ def _lower_solve(m, ptr, mid, col, vs, y, s):
 @njit(cache=True, error_model="numpy")
 def _upper_solve(m, ptr, mid, col, vs, w, t):
     """(I - V_upper) t = w, backward."""
-    for k in range(m - 1, -1, -1):
+    _upper_rows(0, m, ptr, mid, col, vs, w, t)
+
+
+@njit(cache=True, error_model="numpy")
+def _upper_rows(lo, hi, ptr, mid, col, vs, w, t):
+    """Rows hi-1 down to lo of the backward sweep of `_upper_solve` (later rows done)."""
+    for k in range(hi - 1, lo - 1, -1):
         acc = w[k]
         for q in range(mid[k], ptr[k + 1]):
             acc += vs[q] * t[col[q]]
@@ -890,6 +966,9 @@ class NumbaBackend:
         self._bf = np.zeros(self.threads + 1, np.int64)   # ranges of equal fluid work
         self._ba = np.zeros(self.threads + 1, np.int64)   # ranges of equal row work
         self._ends = np.zeros(self.threads, np.int64)
+        self._cuts = np.zeros(self.threads - 1)                # x cuts of the solve's blocks
+        self._blocks = np.zeros(self.threads + 2, np.int64)
+        self._hist_x = np.zeros(512)
         self.params, self.c = params, consts
         g = np.asarray(scene.gravity_dir, dtype=float) * params.g
         self.gx, self.gy = float(g[0]), float(g[1])
@@ -1015,19 +1094,24 @@ class NumbaBackend:
         if not own:
             self._hist = 0
         warm = min(self.warm, self._hist)       # 2: 2 x^k - x^(k-1); 1: x^k; 0: state's P
+        if par:
+            # rows in blocks of equal work along x, for the solve on threads
+            threaded.x_cuts(self.bc, pos2, off, self.domain[0], self.domain[1], self._hist_x,
+                            self._cuts)
         m, n_unconn = _assemble(self.bc, kind, off, nbr, inv, self.conn, self.queue,
                                 P.re_lap, a_coef,
                                 P.compressibility / (dt * dt), self.b_all, warm, self._x1,
                                 self._x2, np.ascontiguousarray(state.p, dtype=float),
                                 self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
-                                self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd)
+                                self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd,
+                                pos2, self._cuts, self._blocks)
         if self.two_level:
             # Eq. (8) unchanged, solved faster: CG with a coarse-grid (two-level) cycle;
             # it hands small systems (m < MIN_ROWS) to the same _pcg_sgs as below
             iters, res, ok = self._solve_twolevel(
                 m, self.ptr, self.mid, self.col, self.vs, self.sq, self.b, self.x,
                 _gather_rows(pos2, self.rows, m, self.xy), P.l0, P.cg_tol, P.cg_maxiter,
-                self.tlwork)
+                self.tlwork, blocks=self._blocks if par else None)
         else:
             w = self.work
             iters, res, ok = _pcg_sgs(m, self.ptr, self.mid, self.col, self.vs, self.sq,

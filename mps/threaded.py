@@ -12,7 +12,8 @@ those cuts, once per candidate-list rebuild.
 Every row kernel here computes each row exactly as its serial twin (`mps.fast._visc_rows`,
 `_collision_rows`, `_density_rows` do the work in both), so the results do not depend on
 the thread count: the tests hold them bitwise equal.  The pressure solve on threads is in
-`mps.twolevel` (`solve_twolevel` with ``blocks``).
+`mps.twolevel` (`solve_twolevel` with ``blocks``, the row blocks of `x_cuts` and
+`mps.fast._block_order`).
 
 Opt-in, because on a 2-core machine shared with other work (a browser, a notebook kernel,
 another run) a parallel region waits for its slowest thread: a thread that the system
@@ -24,6 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from .fast import _visc_rows, _collision_rows, _density_rows
+from .pressure import INNER
 from .scene import FLUID
 
 
@@ -108,3 +110,33 @@ def neighbours_density(bounds, pos, vel, kind, awake, coff, cand, radius, re_n, 
                 offn[i] -= shift
         top = ends[c] - shift
     return counts[:, 0].sum(), counts[:, 1].sum(), counts[:, 2].sum()
+
+
+@njit(cache=True, error_model="numpy")
+def x_cuts(bc, pos, off, xmin, xmax, hist, cuts):
+    """Cuts in x that split the inner rows into ``len(cuts) + 1`` groups of about equal
+    work (1 + neighbour count of a row), for `mps.fast._block_order`: the quantiles of a
+    histogram of the rows' x in ``len(hist)`` bins over [xmin, xmax]."""
+    nb = hist.shape[0]
+    h = (xmax - xmin) / nb
+    for k in range(nb):
+        hist[k] = 0.0
+    total = 0.0
+    for i in range(bc.shape[0]):
+        if bc[i] == INNER:
+            k = int((pos[i, 0] - xmin) / h) if np.isfinite(pos[i, 0]) else 0
+            k = min(max(k, 0), nb - 1)
+            w = 1.0 + (off[i + 1] - off[i])
+            hist[k] += w
+            total += w
+    K = cuts.shape[0] + 1
+    c = 1
+    acc = 0.0
+    for k in range(nb):
+        acc += hist[k]
+        while c < K and acc * K >= total * c:
+            cuts[c - 1] = xmin + (k + 1) * h
+            c += 1
+    while c < K:
+        cuts[c - 1] = xmax
+        c += 1

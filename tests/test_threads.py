@@ -17,6 +17,9 @@ from mps.fast import NumbaBackend
 from mps.scenes import dam_break
 from mps.scenes.weir import weir_surge
 from mps.step import Constants, State
+from mps.twolevel import TwoLevelWork, solve_twolevel
+
+TOL = 1e-8
 
 
 def _stepped(scene, steps, params=None):
@@ -113,3 +116,104 @@ def test_threads_out_of_range_is_a_clear_error(threads):
     P = scene.params
     with pytest.raises(ValueError, match=r"threads=.* must be an integer in \[1, 64\]"):
         NumbaBackend(scene, P, Constants.of(P), threads=threads)
+
+
+def _blocked_system(scene, steps, threads=2):
+    """Step ``scene`` on ``threads`` threads; the last step's system, numbered in blocks."""
+    P = scene.params
+    be = NumbaBackend(scene, P, Constants.of(P), threads=threads)
+    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
+               scene.kind.astype(np.int8).copy())
+    for _ in range(steps):
+        st, info = be.step(st, P.dt)
+    m = info.n_inner
+    nz = be.ptr[m]
+    return dict(m=m, ptr=be.ptr[:m + 1].copy(), mid=be.mid[:m].copy(),
+                col=be.col[:nz].copy(), vs=be.vs[:nz].copy(), sq=be.sq[:m].copy(),
+                b=be.b[:m].copy(), xy=be.pos2[be.rows[:m]].copy(), l0=P.l0,
+                blocks=be._blocks.copy(), rows=be.rows[:m].copy(), cuts=be._cuts.copy())
+
+
+@pytest.fixture(scope="module")
+def blocked():
+    return _blocked_system(weir_surge(l0=0.04), 150)
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_block_order_leaves_the_blocks_uncoupled(threads):
+    s = _blocked_system(weir_surge(l0=0.04), 150, threads)
+    m, ptr, mid, col, bl = s["m"], s["ptr"], s["mid"], s["col"], s["blocks"]
+    K = len(bl) - 2
+    assert bl[0] == 0 and bl[-1] == m and np.all(np.diff(bl) >= 0)
+    sizes = np.diff(bl)
+    assert np.all(sizes[:K] > 0.2 * m / K)          # every block has a real share
+    assert sizes[K] < 0.1 * m                       # the separator is a thin slab
+    group = np.repeat(np.arange(K + 1), sizes)
+    rows_of = np.repeat(np.arange(m), np.diff(ptr))
+    a, b = group[rows_of], group[col]
+    assert not np.any((a != b) & (a < K) & (b < K))     # no coupling between blocks
+    lower = np.zeros(len(col), bool)
+    for r in range(m):
+        lower[ptr[r]:mid[r]] = True
+    assert np.all(col[lower] < rows_of[lower]) and np.all(col[~lower] > rows_of[~lower])
+    # the groups follow x: block c lies between cuts c-1 and c
+    x = s["xy"][:, 0]
+    edges = np.concatenate([[-np.inf], s["cuts"], [np.inf]])
+    for c in range(K):
+        xs = x[bl[c]:bl[c + 1]]
+        assert np.all(xs >= edges[c]) and np.all(xs < edges[c + 1])
+    assert len(set(s["rows"])) == m
+
+
+def test_solve_on_blocks_matches_the_dense_solve(blocked):
+    s = blocked
+    m = s["m"]
+    assert m > 500 and len(s["blocks"]) == 4
+    A = np.eye(m)
+    for k in range(m):
+        A[k, s["col"][s["ptr"][k]:s["ptr"][k + 1]]] -= s["vs"][s["ptr"][k]:s["ptr"][k + 1]]
+    A = A * s["sq"][:, None] * s["sq"][None, :]
+    xref = np.linalg.solve(A, s["b"])
+    cond = np.linalg.cond(A)
+    its = {}
+    for blocks in (None, s["blocks"]):
+        x = np.zeros(m)
+        it, res, ok = solve_twolevel(m, s["ptr"], s["mid"], s["col"], s["vs"], s["sq"],
+                                     s["b"], x, s["xy"], s["l0"], TOL, 2000, TwoLevelWork(),
+                                     min_rows=0, blocks=blocks)
+        assert ok
+        dense_res = np.linalg.norm(s["b"] - A @ x) / np.linalg.norm(s["b"])
+        assert dense_res <= 1.01 * TOL                  # what the solver promises
+        assert np.linalg.norm(x - xref) <= 1.01 * cond * TOL * np.linalg.norm(xref)
+        its[blocks is None] = it
+    # the same preconditioner (Gauss-Seidel in the same order, the sweeps only split):
+    # the iterates agree but for rounding, so the counts agree within one
+    assert abs(its[True] - its[False]) <= 1
+
+
+def test_a_run_on_two_threads_follows_the_serial_run():
+    """Threads change only the order of the pressure unknowns (Gauss-Seidel in another
+    order) and of some sums, so each step's solution is within cond(A) tol (~1e-5
+    relative here) of the exact one either way.  Over 100 steps of the weir surge the two
+    runs must then stay within 1e-6 l0 and 1e-4 rho g H of each other (measured: 3e-10 l0
+    and 2e-8 rho g H at l0 = 0.04 m); an error in the blocked solve (a coupling between
+    blocks dropped) moves P by percents.  Checked over a short run, since the flow is
+    chaotic in the long run."""
+    scene = weir_surge(l0=0.02)           # systems of ~2000 rows: the two-level solver
+    P = scene.params
+    runs = []
+    for threads in (1, 2):
+        be = NumbaBackend(scene, P, Constants.of(P), threads=threads)
+        st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
+                   scene.kind.astype(np.int8).copy())
+        for _ in range(100):
+            st, info = be.step(st, P.dt)
+            assert be.tlwork.used == "two-level"
+        assert len(be._blocks) == threads + 2
+        runs.append(st)
+    a, b = runs
+    fluid = a.kind == 0
+    assert np.array_equal(a.kind, b.kind)
+    assert np.abs(a.pos[fluid] - b.pos[fluid]).max() < 1e-6 * P.l0
+    p_scale = P.rho * abs(P.g) * 0.2
+    assert np.abs(a.p - b.p).max() < 1e-4 * p_scale
