@@ -24,7 +24,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .fast import _visc_rows, _collision_rows, _density_rows
+from .fast import (_visc_rows, _collision_rows, _density_rows, _lower_rows, _upper_rows,
+                   _rhs_norm)
+from .twolevel import _coarse_solve
 from .pressure import INNER
 from .scene import FLUID
 
@@ -140,3 +142,188 @@ def x_cuts(bc, pos, off, xmin, xmax, hist, cuts):
     while c < K:
         cuts[c - 1] = xmax
         c += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _prolong_rows(lo, hi, lzptr, lzcol, lzval, rh, ec, beta, fresh, p):
+    """Rows lo..hi-1 of the new search direction p = H r^ + beta p, H r^ = r^ + Y e
+    (``fresh``: p = H r^, at a (re)start)."""
+    for k in range(lo, hi):
+        acc = rh[k]
+        for qq in range(lzptr[k], lzptr[k + 1]):
+            acc += lzval[qq] * ec[lzcol[qq]]
+        p[k] = acc if fresh else acc + beta * p[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _norm_restrict_rows(lo, hi, mc, lzptr, lzcol, lzval, rh, ecp_c):
+    """|r^|^2 over rows lo..hi-1, and their share of e = Y^T r^ added into ``ecp_c``
+    (zeroed first)."""
+    for c in range(mc):
+        ecp_c[c] = 0.0
+    rr = 0.0
+    for k in range(lo, hi):
+        rk = rh[k]
+        rr += rk * rk
+        for qq in range(lzptr[k], lzptr[k + 1]):
+            ecp_c[lzcol[qq]] += lzval[qq] * rk
+    return rr
+
+
+@njit(cache=True, error_model="numpy")
+def _sum_parts(nb, mc, ecp, ec, ec0):
+    """ec = ec0 = the sum of the blocks' shares of Y^T r^."""
+    for c in range(mc):
+        acc = 0.0
+        for j in range(nb):
+            acc += ecp[j, c]
+        ec[c] = acc
+        ec0[c] = acc
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzcol,
+                  lzval, first, eoff, ev, yh, rh, p, q, t, u, ec, ec0, ecp, parts):
+    """`mps.twolevel._pcg_eis_two_level` (the same CG, preconditioner, warm start and
+    stopping test) on K threads, for rows numbered in K blocks and a separator by
+    `mps.fast._block_order` (``blocks``, length K + 2).
+
+    Each iteration has two parallel regions, one block per thread, so that a thread
+    keeps working on its own rows: (A) the new direction p, then t = K^-T p, then
+    K^-1 (p - t) in place of u, q and this block's share of p.q, with the separator's
+    rows done just before (backward) and after (forward); (B) the updates of y and r^,
+    |r^|^2 and this block's share of the restriction Y^T r^ (Y = LZ, scattered row by
+    row instead of gathered over Y^T).  The coarse solve stays serial (about 200
+    unknowns at l0 = 0.02 m).  Rounding differs from the serial solver's (other
+    summation orders); the iterates agree otherwise.  ``ecp`` (K x mc) and ``parts``
+    (K + 1) are scratch.  Returns (iterations, relative residual, ok)."""
+    K = blocks.shape[0] - 2
+    s0 = blocks[K]
+    bnorm = _rhs_norm(m, b, x)
+    if bnorm == 0.0:
+        return 0, 0.0, True
+    goal = tol * bnorm
+    # x~ = D^1/2 x (in t) and y = K^T x~; part c is block c, the last with the separator
+    for c in prange(K):
+        lo = blocks[c]
+        hi = blocks[c + 1] if c < K - 1 else m
+        for k in range(lo, hi):
+            t[k] = sq[k] * x[k]
+            acc = t[k]
+            for qq in range(mid[k], ptr[k + 1]):
+                acc -= vs[qq] * (sq[col[qq]] * x[col[qq]])
+            yh[k] = acc
+    it = 0
+    res = 0.0
+    ok = False
+    starts = 0
+    while True:
+        # x~ = K^-T y (in t; on the first pass t holds x~ already), u = D^-1/2 b - A~ x~
+        # and |b - A x| = |D^1/2 u|
+        if starts > 0 or it > 0:
+            _upper_rows(s0, m, ptr, mid, col, vs, yh, t)
+            for c in prange(K):
+                _upper_rows(blocks[c], blocks[c + 1], ptr, mid, col, vs, yh, t)
+        for c in prange(K):
+            lo = blocks[c]
+            hi = blocks[c + 1] if c < K - 1 else m
+            s2 = 0.0
+            for k in range(lo, hi):
+                acc = t[k]
+                for qq in range(ptr[k], ptr[k + 1]):
+                    acc -= vs[qq] * t[col[qq]]
+                uk = b[k] / sq[k] - acc
+                u[k] = uk
+                v = sq[k] * uk
+                s2 += v * v
+            parts[c] = s2
+        tn = np.sqrt(parts[:K].sum())
+        res = tn / bnorm
+        if tn <= goal:
+            ok = True
+            break
+        if it >= maxiter or starts > 10:
+            break
+        starts += 1
+        # r^ = K^-1 u; z = H r^ = r^ + LZ e with E e = LZ^T r^; p = z
+        for c in prange(K):
+            _lower_rows(blocks[c], blocks[c + 1], ptr, mid, col, vs, u, rh)
+        _lower_rows(s0, m, ptr, mid, col, vs, u, rh)
+        for c in prange(K):
+            parts[c] = _norm_restrict_rows(blocks[c], blocks[c + 1] if c < K - 1 else m, mc,
+                                           lzptr, lzcol, lzval, rh, ecp[c])
+        rr = parts[:K].sum()
+        _sum_parts(K, mc, ecp, ec, ec0)
+        ratio = tn / np.sqrt(rr) if rr > 0.0 else 1.0
+        _coarse_solve(mc, first, eoff, ev, ec)
+        rz = rr
+        for c in range(mc):
+            rz += ec0[c] * ec[c]
+        fresh = True
+        beta = 0.0
+        while it < maxiter:
+            # (A) p = H r^ + beta p; q = K^-1 A~ K^-T p = t + K^-1 (p - t), t = K^-T p
+            _prolong_rows(s0, m, lzptr, lzcol, lzval, rh, ec, beta, fresh, p)
+            _upper_rows(s0, m, ptr, mid, col, vs, p, t)
+            for c in prange(K):
+                lo = blocks[c]
+                hi = blocks[c + 1]
+                _prolong_rows(lo, hi, lzptr, lzcol, lzval, rh, ec, beta, fresh, p)
+                _upper_rows(lo, hi, ptr, mid, col, vs, p, t)
+                for k in range(lo, hi):
+                    u[k] = p[k] - t[k]
+                _lower_rows(lo, hi, ptr, mid, col, vs, u, u)
+                s2 = 0.0
+                for k in range(lo, hi):
+                    qk = u[k] + t[k]
+                    q[k] = qk
+                    s2 += p[k] * qk
+                parts[c] = s2
+            for k in range(s0, m):
+                u[k] = p[k] - t[k]
+            _lower_rows(s0, m, ptr, mid, col, vs, u, u)    # (reads the blocks' rows of u)
+            pq = parts[:K].sum()
+            for k in range(s0, m):
+                q[k] = u[k] + t[k]
+                pq += p[k] * q[k]
+            fresh = False
+            if not (pq > 0.0 and rz > 0.0):
+                break                          # breakdown (rounding): restart
+            alpha = rz / pq
+            # (B) y += alpha p, r^ -= alpha q, |r^|^2, Y^T r^
+            for c in prange(K):
+                lo = blocks[c]
+                hi = blocks[c + 1] if c < K - 1 else m
+                for k in range(lo, hi):
+                    yh[k] += alpha * p[k]
+                    rh[k] -= alpha * q[k]
+                parts[c] = _norm_restrict_rows(lo, hi, mc, lzptr, lzcol, lzval, rh, ecp[c])
+            rr = parts[:K].sum()
+            it += 1
+            if ratio * np.sqrt(rr) <= 2.0 * goal or it == maxiter:
+                # |b - A x| = |D^1/2 K r^| for the recursive r^ (confirmed above on exit)
+                for c in prange(K):
+                    lo = blocks[c]
+                    hi = blocks[c + 1] if c < K - 1 else m
+                    s2 = 0.0
+                    for k in range(lo, hi):
+                        acc = rh[k]
+                        for qq in range(ptr[k], mid[k]):
+                            acc -= vs[qq] * rh[col[qq]]
+                        v = sq[k] * acc
+                        s2 += v * v
+                    parts[c] = s2
+                tn = np.sqrt(parts[:K].sum())
+                ratio = tn / np.sqrt(rr) if rr > 0.0 else 1.0
+                if tn <= goal:
+                    break
+            _sum_parts(K, mc, ecp, ec, ec0)
+            _coarse_solve(mc, first, eoff, ev, ec)
+            rz_new = rr
+            for c in range(mc):
+                rz_new += ec0[c] * ec[c]
+            beta = rz_new / rz
+            rz = rz_new
+    for k in range(m):
+        x[k] = t[k] / sq[k]
+    return it, res, ok

@@ -56,13 +56,10 @@ result is bitwise reproducible.
 """
 from __future__ import annotations
 
-import types
-
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from .fast import (_pcg_sgs, _lower_solve, _upper_solve, _lower_rows, _upper_rows, _true_norm,
-                   _rhs_norm, _grid_box)
+from .fast import _pcg_sgs, _lower_solve, _upper_solve, _true_norm, _rhs_norm, _grid_box
 
 #: below this many unknowns `solve_twolevel` hands the system to `_pcg_sgs`: measured on
 #: the weir scene, the two-level solver is 10-25% faster at m ~ 600 while the surge runs
@@ -309,25 +306,12 @@ def _restrict(mc, ytptr, ytrow, ytval, r, ec, ec0):
 
 
 @njit(cache=True, error_model="numpy")
-def _block_sweeps(lo, hi, ptr, mid, col, vs, p, t, u, q):
-    """Rows lo..hi-1 of t = K^-T p, then of q = K^-1 (p - t), for a block of rows that is
-    not coupled to the rows of the other blocks (`mps.fast._block_order`)."""
-    _upper_rows(lo, hi, ptr, mid, col, vs, p, t)
-    for k in range(lo, hi):
-        u[k] = p[k] - t[k]
-    _lower_rows(lo, hi, ptr, mid, col, vs, u, q)
-
-
 def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, lzcol, lzval,
-                       ytptr, ytrow, ytval, first, eoff, ev, yh, rh, p, q, t, u, ec, ec0,
-                       blocks):
+                       ytptr, ytrow, ytval, first, eoff, ev, yh, rh, p, q, t, u, ec, ec0):
     """CG on K^-1 A~ K^-T y = K^-1 D^-1/2 b (x~ = K^-T y, K = I - L) preconditioned by
     H = I + LZ E^-1 LZ^T.  Same iterates as CG on A~ with the two-grid cycle, since
     K^-T H K^-1 is that cycle; the product with K^-1 A~ K^-T costs one matrix pass
-    (Eisenstat's trick, as `mps.fast._pcg_sgs`) and H only the LZ entries.
-    ``blocks`` (`mps.fast._block_order`): with more than one block the product runs on
-    one thread per block, in `_pcg_eis_two_level_threads` (this source compiled with
-    ``parallel``); the serial compilation runs it as a plain loop."""
+    (Eisenstat's trick, as `mps.fast._pcg_sgs`) and H only the LZ entries."""
     bnorm = _rhs_norm(m, b, x)
     if bnorm == 0.0:
         return 0, 0.0, True
@@ -381,31 +365,14 @@ def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, 
             p[k] = acc
         while it < maxiter:
             # q = K^-1 A~ K^-T p = t + K^-1 (p - t), t = K^-T p
-            if blocks.shape[0] > 3:
-                # rows in blocks (`mps.fast._block_order`): the separator's rows go first
-                # in the backward sweep and last in the forward one; the blocks between,
-                # uncoupled to each other, are swept at once, one thread each
-                K = blocks.shape[0] - 2
-                s0 = blocks[K]
-                _upper_rows(s0, m, ptr, mid, col, vs, p, t)
-                for c in prange(K):
-                    _block_sweeps(blocks[c], blocks[c + 1], ptr, mid, col, vs, p, t, u, q)
-                for k in range(s0, m):
-                    u[k] = p[k] - t[k]
-                _lower_rows(s0, m, ptr, mid, col, vs, u, q)
-                pq = 0.0
-                for k in range(m):
-                    q[k] += t[k]
-                    pq += p[k] * q[k]
-            else:
-                _upper_solve(m, ptr, mid, col, vs, p, t)
-                for k in range(m):
-                    u[k] = p[k] - t[k]
-                _lower_solve(m, ptr, mid, col, vs, u, q)
-                pq = 0.0
-                for k in range(m):
-                    q[k] += t[k]
-                    pq += p[k] * q[k]
+            _upper_solve(m, ptr, mid, col, vs, p, t)
+            for k in range(m):
+                u[k] = p[k] - t[k]
+            _lower_solve(m, ptr, mid, col, vs, u, q)
+            pq = 0.0
+            for k in range(m):
+                q[k] += t[k]
+                pq += p[k] * q[k]
             if not (pq > 0.0 and rz > 0.0):
                 break                          # breakdown (rounding): restart
             alpha = rz / pq
@@ -439,25 +406,6 @@ def _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzptr, 
     return it, res, ok
 
 
-def _compiled(py_func, name, parallel):
-    """``py_func`` compiled by numba under ``name``.  One source gives two compilations:
-    the serial one (``prange`` is a plain loop) and the one on threads.  The threaded one
-    is separate because a serial function compiled with ``parallel`` was measured 7-8%
-    slower (1.56 against 1.45 ms a solve), and a cached serial function that calls a
-    parallel one crashes when loaded from the cache (numba issue 8578).  It has its own
-    name because numba's cache keys a function by its name and bytecode, not by its
-    flags."""
-    f = types.FunctionType(py_func.__code__, py_func.__globals__, name,
-                           py_func.__defaults__, py_func.__closure__)
-    f.__qualname__ = name
-    f.__doc__ = py_func.__doc__
-    return njit(cache=True, error_model="numpy", parallel=parallel)(f)
-
-
-_pcg_eis_two_level_threads = _compiled(_pcg_eis_two_level, "_pcg_eis_two_level_threads", True)
-_pcg_eis_two_level = _compiled(_pcg_eis_two_level, "_pcg_eis_two_level", False)
-
-
 class TwoLevelWork:
     """Work arrays of `solve_twolevel`, allocated on first use and grown (never shrunk)
     when a larger system comes; keep one per backend and pass it to every solve.
@@ -473,7 +421,7 @@ class TwoLevelWork:
         self.mc = self.nenv = self.nlz = 0
         self.fallback = False
         self.used = ""
-        self.serial = np.zeros(3, np.int64)      # one block, no separator
+        self.ecp = self.parts = None
 
     def ensure(self, m, nnz):
         """Room for m rows (and m aggregates) and nnz matrix entries."""
@@ -497,6 +445,12 @@ class TwoLevelWork:
             self.lzval = np.empty(self._nz)
             self.ytrow = np.empty(self._nz, np.int32)
             self.ytval = np.empty(self._nz)
+
+    def ensure_parts(self, nblocks, mc):
+        """Room for the per-block partial sums of `mps.threaded.pcg_two_level`."""
+        if self.ecp is None or self.ecp.shape[0] != nblocks or self.ecp.shape[1] < mc:
+            self.ecp = np.zeros((nblocks, max(mc, self._m)))
+            self.parts = np.zeros(nblocks + 1)
 
     def ensure_env(self, nenv):
         if nenv > self._env:
@@ -538,14 +492,21 @@ def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, c
         work.used, work.fallback = "sgs", True
         return _sgs(m, ptr, mid, col, vs, sq, b, x, tol, maxiter, work)
     work.used = "two-level"
+    if blocks is not None and len(blocks) > 3:
+        from .threaded import pcg_two_level              # (it builds on this module)
+        K = len(blocks) - 2
+        work.ensure_parts(K, mc)
+        it, res, ok = pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter,
+                                    work.lzptr, work.lzcol, work.lzval, work.first,
+                                    work.eoff, work.ev, *work.vec[:6], work.ec, work.ec0,
+                                    work.ecp, work.parts)
+        return int(it), float(res), bool(ok)
     _transpose_lz(m, mc, work.lzptr, work.lzcol, work.lzval, work.ytptr, work.ytrow,
                   work.ytval)
-    pcg = _pcg_eis_two_level if blocks is None else _pcg_eis_two_level_threads
-    it, res, ok = pcg(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter,
-                      work.lzptr, work.lzcol, work.lzval, work.ytptr,
-                      work.ytrow, work.ytval, work.first, work.eoff, work.ev,
-                      *work.vec[:6], work.ec, work.ec0,
-                      work.serial if blocks is None else blocks)
+    it, res, ok = _pcg_eis_two_level(m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter,
+                                     work.lzptr, work.lzcol, work.lzval, work.ytptr,
+                                     work.ytrow, work.ytval, work.first, work.eoff, work.ev,
+                                     *work.vec[:6], work.ec, work.ec0)
     return int(it), float(res), bool(ok)
 
 
