@@ -580,7 +580,7 @@ def _density_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand, radius, re_n, n
 
 @njit(cache=True, error_model="numpy")
 def _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks):
-    """The numbering of `_assemble` for a solve on K = len(cuts) + 1 threads.
+    """The numbering of `mps.threaded.assemble`, for a solve on K = len(cuts) + 1 threads.
 
     Group c of an inner particle: the number of ``cuts`` at or left of its x.  A particle
     of group c > 0 with an inner neighbour of a lower group goes to the separator (group
@@ -631,45 +631,52 @@ def _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks):
 
 @njit(cache=True, error_model="numpy")
 def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
-              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv,
-              pos, cuts, blocks):
+              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),
     with the Dirichlet-connectivity search of stage 8 (``conn`` by row),
     symmetrically scaled to unit diagonal for the solver.  Lower entries (col < k) come
     first in each row, then the upper ones; ``mid[k]`` splits them.
-
-    With K - 1 ``cuts`` (x positions, increasing; none for the serial path) the rows are
-    numbered for a solve on K threads (`_block_order`): block c holds the inner particles
-    between cuts c-1 and c that have no inner neighbour in a lower block, in index order;
-    the separator, last, holds the rest.  ``blocks`` (length K + 2) gets the bounds:
-    block c is rows blocks[c]:blocks[c+1], the separator blocks[K]:m.
 
     Unscaled: off-diagonal -c_ij = -a w(r_ij) to inner neighbours; diagonal d_i = sum c_ij
     over every non-dummy neighbour + diag_add (compressibility/dt^2), doubled if not
     connected.  Stored: ``vs`` = c_ij / sqrt(d_i d_j), ``sq`` = sqrt(d_i).
     Also gathers ``b`` and the warm start ``x``: with ``warm`` 2 the extrapolation
     2 x1 - x2 of the last two solutions, 1 the last one x1, 0 the state's P.
+    (`mps.threaded.assemble` does the same for rows numbered in blocks, on threads.)
     Returns (m, n_unconnected)."""
     n = bc.shape[0]
-    if cuts.shape[0] == 0:
-        m = 0
-        for i in range(n):
-            if bc[i] == INNER:
-                local[i] = m
-                rows[m] = i
-                m += 1
-            else:
-                local[i] = -1
-        blocks[0] = 0
-        blocks[1] = m
-        blocks[2] = m
-    else:
-        m = _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks)
-    n_unconn = 0
-    p = 0
+    m = 0
+    for i in range(n):
+        if bc[i] == INNER:
+            local[i] = m
+            rows[m] = i
+            m += 1
+        else:
+            local[i] = -1
     ptr[0] = 0
-    tail = 0
+    p, tail = _assemble_rows(0, m, 0, 0, bc, kind, off, nbr, inv, conn, queue, re_lap,
+                             a_coef, diag_add, b_all, warm, x1, x2, p_state, local, rows, ptr,
+                             mid, col, vs, dh, b, x, tj, tv)
+    n_unconn = _connect(m, ptr, col, conn, queue, tail, dh)
+    # symmetric Gauss-Seidel: the preconditioner's diagonal is A's own (dh = 1 after
+    # scaling).  DIC (incomplete-Cholesky diagonal) was measured: 3% fewer iterations for
+    # one extra half sweep, no net gain.
+    _root_rows(0, m, sq, dh)
+    _scale_rows(0, m, ptr, col, vs, dh)
     for k in range(m):
+        dh[k] = 1.0
+    return m, n_unconn
+
+
+@njit(cache=True, error_model="numpy")
+def _assemble_rows(lo, hi, p, tail, bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef,
+                   diag_add, b_all, warm, x1, x2, p_state, local, rows, ptr, mid, col, vs,
+                   dh, b, x, tj, tv):
+    """Rows lo..hi-1 of `_assemble`, unscaled, their entries written from ``col[p]`` on
+    (``mid[k]``, ``ptr[k + 1]``; ``ptr[lo]`` is the caller's), the unscaled diagonal in
+    ``dh``, and the rows with a surface neighbour (the seeds of stage 8) appended to
+    ``queue`` from ``queue[tail]`` on.  Returns (entries end, queue end)."""
+    for k in range(lo, hi):
         i = rows[k]
         d = 0.0
         nu = 0
@@ -709,9 +716,15 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
             x[k] = x1[i]
         else:
             x[k] = p_state[i]
-    # stage 8: rows connected to a Dirichlet (free-surface) particle through inner
-    # neighbours; the seeds are the rows with a surface neighbour, the search runs on
-    # the matrix's own graph.  An unconnected row's diagonal is doubled.
+    return p, tail
+
+
+@njit(cache=True, error_model="numpy")
+def _connect(m, ptr, col, conn, queue, tail, dh):
+    """Stage 8: rows connected to a Dirichlet (free-surface) particle through inner
+    neighbours; the seeds are the rows with a surface neighbour (``queue[:tail]``, with
+    ``conn`` True), the search runs on the matrix's own graph.  An unconnected row's
+    diagonal ``dh`` is doubled.  Returns the number of unconnected rows."""
     head = 0
     while head < tail:
         k = queue[head]
@@ -722,23 +735,30 @@ def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_
                 conn[c] = True
                 queue[tail] = c
                 tail += 1
+    n_unconn = 0
     for k in range(m):
         if not conn[k]:
             dh[k] *= 2.0
             n_unconn += 1
-    # symmetric Gauss-Seidel: the preconditioner's diagonal is A's own (dh = 1 after
-    # scaling).  DIC (incomplete-Cholesky diagonal) was measured: 3% fewer iterations for
-    # one extra half sweep, no net gain.
-    for k in range(m):
+    return n_unconn
+
+
+@njit(cache=True, error_model="numpy")
+def _root_rows(lo, hi, sq, dh):
+    """Rows lo..hi-1: sq = sqrt(d) and dh = 1/sqrt(d), from the diagonal d in ``dh``."""
+    for k in range(lo, hi):
         sq[k] = np.sqrt(dh[k])
-        dh[k] = 1.0 / sq[k]             # (1/sqrt(d_k), for the scaling below)
-    for k in range(m):
+        dh[k] = 1.0 / sq[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _scale_rows(lo, hi, ptr, col, vs, dh):
+    """Rows lo..hi-1 scaled to unit diagonal, vs_kj / sqrt(d_k d_j), with ``dh`` =
+    1/sqrt(d) of every row (`_root_rows` done for all rows first)."""
+    for k in range(lo, hi):
         ik = dh[k]
         for q in range(ptr[k], ptr[k + 1]):
             vs[q] = vs[q] * (ik * dh[col[q]])
-    for k in range(m):
-        dh[k] = 1.0
-    return m, n_unconn
 
 
 @njit(cache=True, error_model="numpy")
@@ -966,6 +986,7 @@ class NumbaBackend:
         self._bf = np.zeros(self.threads + 1, np.int64)   # ranges of equal fluid work
         self._ba = np.zeros(self.threads + 1, np.int64)   # ranges of equal row work
         self._ends = np.zeros(self.threads, np.int64)
+        self._parts = np.zeros((3, self.threads), np.int64)
         self._cuts = np.zeros(self.threads - 1)                # x cuts of the solve's blocks
         self._blocks = np.zeros(self.threads + 2, np.int64)
         self._hist_x = np.zeros(512)
@@ -1094,17 +1115,19 @@ class NumbaBackend:
         if not own:
             self._hist = 0
         warm = min(self.warm, self._hist)       # 2: 2 x^k - x^(k-1); 1: x^k; 0: state's P
+        args = (self.bc, kind, off, nbr, inv, self.conn, self.queue, P.re_lap, a_coef,
+                P.compressibility / (dt * dt), self.b_all, warm, self._x1, self._x2,
+                np.ascontiguousarray(state.p, dtype=float), self.local, self.rows, self.ptr,
+                self.mid, self.col, self.vs, self.sq, self.dh, self.b, self.x, self.tmpj,
+                self.tmpd)
         if par:
             # rows in blocks of equal work along x, for the solve on threads
             threaded.x_cuts(self.bc, pos2, off, self.domain[0], self.domain[1], self._hist_x,
                             self._cuts)
-        m, n_unconn = _assemble(self.bc, kind, off, nbr, inv, self.conn, self.queue,
-                                P.re_lap, a_coef,
-                                P.compressibility / (dt * dt), self.b_all, warm, self._x1,
-                                self._x2, np.ascontiguousarray(state.p, dtype=float),
-                                self.local, self.rows, self.ptr, self.mid, self.col, self.vs,
-                                self.sq, self.dh, self.b, self.x, self.tmpj, self.tmpd,
-                                pos2, self._cuts, self._blocks)
+            m, n_unconn = threaded.assemble(*args, pos2, self._cuts, self._blocks,
+                                            self._parts)
+        else:
+            m, n_unconn = _assemble(*args)
         if self.two_level:
             # Eq. (8) unchanged, solved faster: CG with a coarse-grid (two-level) cycle;
             # it hands small systems (m < MIN_ROWS) to the same _pcg_sgs as below

@@ -33,8 +33,9 @@ def numba_available() -> bool:
     return True
 
 
-def make_backend(name, scene, params, consts, solver="cg", stages=None):
-    """The stepper of backend ``name`` ('numpy', 'numba' or 'auto')."""
+def make_backend(name, scene, params, consts, solver="cg", stages=None, threads=1):
+    """The stepper of backend ``name`` ('numpy', 'numba' or 'auto'); ``threads`` > 1 only
+    for the numba one (`mps.threaded`)."""
     if name not in BACKENDS:
         raise ValueError(f"backend={name!r} is not known; backend must be one of "
                          f"{', '.join(BACKENDS)}")
@@ -48,12 +49,15 @@ def make_backend(name, scene, params, consts, solver="cg", stages=None):
         if name == "numpy":
             warnings.warn("numba is not installed: running the (slower) numpy path",
                           RuntimeWarning, stacklevel=3)
+    if threads != 1 and name != "numba":
+        raise ValueError(f"threads={threads!r} needs the numba backend (the numpy path is "
+                         f"serial); got backend={name!r}")
     if name == "numba":
         if not numba_available():
             raise ValueError("backend='numba' needs the numba package, which is not "
                              "installed: pip install numba, or use backend='numpy'")
         from .fast import NumbaBackend
-        return NumbaBackend(scene, params, consts)
+        return NumbaBackend(scene, params, consts, threads=threads)
     return NumpyBackend(scene, params, consts, solver=solver, stages=stages)
 
 
@@ -112,14 +116,15 @@ def _release(state, scene, rel):
 
 def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
         snapshot_interval: float = 0.05, progress=None, cancel=None, solver: str = "cg",
-        stages=None, state=None) -> Result:
+        stages=None, state=None, threads: int = 1) -> Result:
     """Run ``scene`` from t = 0 to ``t_end`` seconds and return a `Result`.
 
     ``params`` overrides the scene's parameters (same l0).  ``gauges`` defaults to the
     scene's (`mps.gauges.default_gauges`).  ``progress(t, t_end, step, wall_seconds)`` is
     called about every 0.25 s of wall time; ``cancel()`` returning True stops the run with
     `Cancelled` (its ``result`` holds what was recorded).  ``state`` replaces the scene's
-    initial state (tests inject faults this way).
+    initial state (tests inject faults this way).  ``threads`` (numba only, 1 to 64):
+    the step on that many threads (`mps.threaded`); the default 1 is serial.
     """
     params = scene.params if params is None else params
     if abs(params.l0 - scene.l0) > 1e-12 * scene.l0:
@@ -134,7 +139,8 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
                          f"steps; shorten t_end or raise dt")
     consts = Constants.of(params)
     t_compile = time.perf_counter()
-    stepper = make_backend(backend, scene, params, consts, solver=solver, stages=stages)
+    stepper = make_backend(backend, scene, params, consts, solver=solver, stages=stages,
+                           threads=threads)
     compile_seconds = time.perf_counter() - t_compile
     if state is None:
         state = State(scene.pos.astype(float).copy(), scene.vel.astype(float).copy(),
@@ -185,6 +191,7 @@ def run(scene, t_end: float, *, params=None, backend: str = "auto", gauges=None,
                 extra.update(g.extra())
         meta = dict(scene=scene.name, info=scene.info, params=params.to_dict(),
                     backend=stepper.name, solver=solver, n_particles=scene.counts(),
+                    threads=threads,
                     steps=len(times) - 1, t_end=t_end, t_reached=times[-1] if times else 0.0,
                     wall_seconds=wall, compile_seconds=compile_seconds,
                     particle_steps_per_second=particle_steps / wall if wall > 0 else 0.0,

@@ -25,7 +25,8 @@ import numpy as np
 from numba import njit, prange
 
 from .fast import (_visc_rows, _collision_rows, _density_rows, _lower_rows, _upper_rows,
-                   _rhs_norm)
+                   _rhs_norm, _block_order, _assemble_rows, _connect, _root_rows,
+                   _scale_rows)
 from .twolevel import _coarse_solve
 from .pressure import INNER
 from .scene import FLUID
@@ -327,3 +328,65 @@ def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzpt
     for k in range(m):
         x[k] = t[k] / sq[k]
     return it, res, ok
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
+             x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv, pos, cuts,
+             blocks, bounds):
+    """`mps.fast._assemble` (stages 7-8) for rows numbered in blocks along x with a
+    separator (`mps.fast._block_order`, from ``cuts``; ``blocks`` gets the bounds), on
+    one thread per block.
+
+    Part c (block c; the last part also takes the separator) writes its entries from the
+    neighbour count of all earlier rows on (a row has no more entries than neighbours)
+    and its seeds of stage 8 from ``queue[first row]`` on; the parts are then moved down
+    to close the gaps, so the matrix is the one a serial pass gives in this numbering.
+    Stage 8's search runs serially; the scaling runs on the parts again.  ``tj``/``tv``
+    are split among the parts (each part must hold the widest row); ``bounds`` (3 x K)
+    is scratch.  Returns (m, n_unconnected)."""
+    m = _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks)
+    K = blocks.shape[0] - 2
+    w = tj.shape[0] // K
+    acc = 0
+    for c in range(K):
+        bounds[0, c] = acc                       # where part c's entries start
+        hi = blocks[c + 1] if c < K - 1 else m
+        for k in range(blocks[c], hi):
+            i = rows[k]
+            acc += off[i + 1] - off[i]
+    ptr[0] = 0
+    for c in prange(K):
+        lo = blocks[c]
+        hi = blocks[c + 1] if c < K - 1 else m
+        pe, qe = _assemble_rows(lo, hi, bounds[0, c], lo, bc, kind, off, nbr, inv, conn,
+                                queue, re_lap, a_coef, diag_add, b_all, warm, x1, x2, p_state,
+                                local, rows, ptr, mid, col, vs, dh, b, x, tj[c * w:(c + 1) * w],
+                                tv[c * w:(c + 1) * w])
+        bounds[1, c] = pe
+        bounds[2, c] = qe
+    top = bounds[1, 0]
+    tail = bounds[2, 0]
+    for c in range(1, K):
+        lo = blocks[c]
+        hi = blocks[c + 1] if c < K - 1 else m
+        shift = bounds[0, c] - top
+        if shift > 0:
+            for q in range(bounds[0, c], bounds[1, c]):
+                col[q - shift] = col[q]
+                vs[q - shift] = vs[q]
+            for k in range(lo, hi):
+                ptr[k + 1] -= shift
+                mid[k] -= shift
+        top = bounds[1, c] - shift
+        for q in range(lo, bounds[2, c]):
+            queue[tail] = queue[q]
+            tail += 1
+    n_unconn = _connect(m, ptr, col, conn, queue, tail, dh)
+    for c in prange(K):
+        _root_rows(blocks[c], blocks[c + 1] if c < K - 1 else m, sq, dh)
+    for c in prange(K):
+        _scale_rows(blocks[c], blocks[c + 1] if c < K - 1 else m, ptr, col, vs, dh)
+    for k in range(m):
+        dh[k] = 1.0
+    return m, n_unconn

@@ -217,3 +217,32 @@ def test_a_run_on_two_threads_follows_the_serial_run():
     assert np.abs(a.pos[fluid] - b.pos[fluid]).max() < 1e-6 * P.l0
     p_scale = P.rho * abs(P.g) * 0.2
     assert np.abs(a.p - b.p).max() < 1e-4 * p_scale
+
+
+def test_threaded_assembly_is_the_serial_matrix_renumbered():
+    """One step from the same mid-surge state on 1 and 2 threads: the row kernels are
+    bitwise equal, so the two systems must be the same matrix with the rows renumbered
+    (entry by entry, exactly: each entry is computed by the same arithmetic)."""
+    scene = weir_surge(l0=0.02)
+    _, st, P = _stepped(scene, 300)
+    systems = []
+    for threads in (1, 2):
+        be = NumbaBackend(scene, P, Constants.of(P), threads=threads)
+        _, info = be.step(st, P.dt)
+        m = info.n_inner
+        A = np.zeros((m, m))
+        ptr, col, vs = be.ptr, be.col, be.vs
+        for k in range(m):
+            A[k, col[ptr[k]:ptr[k + 1]]] = vs[ptr[k]:ptr[k + 1]]
+            assert np.all(col[ptr[k]:be.mid[k]] < k) and np.all(col[be.mid[k]:ptr[k + 1]] > k)
+        rows = be.rows[:m].copy()
+        systems.append((rows, A, be.b[:m].copy(), be.sq[:m].copy(), be.conn[:m].copy(),
+                        info.n_unconnected, int(ptr[m])))
+    (r1, A1, b1, s1, c1, u1, z1), (r2, A2, b2, s2, c2, u2, z2) = systems
+    assert len(r1) == len(r2) > 1000 and z1 == z2 and u1 == u2
+    order = np.argsort(r1)[np.searchsorted(np.sort(r1), r2)]   # serial row of each row
+    assert np.array_equal(r1[order], r2)
+    assert not np.array_equal(order, np.arange(len(order)))   # really renumbered
+    assert np.array_equal(A1[np.ix_(order, order)], A2)
+    assert np.array_equal(b1[order], b2) and np.array_equal(s1[order], s2)
+    assert np.array_equal(c1[order], c2)
