@@ -902,7 +902,16 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
     r = r* - dt^2/rho grad P (fluid; ``coef`` = d/(n0 rho)); then fluid outside the
     domain becomes ghost (P = 0).  Reads r*, u*, writes new arrays.
     Returns (outflow count, max |u| over fluid that stayed)."""
-    n = pos.shape[0]
+    _finish_prepare(m, rows, x, kind, p, x_hist, pm)
+    _finish_rows(0, pos.shape[0], pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef,
+                 dt, p, pm, phat, pos_out, vel_out)
+    return _outflow(pos_out, vel_out, kind, xmin, xmax, ymin, ymax, p)
+
+
+@njit(cache=True, error_model="numpy")
+def _finish_prepare(m, rows, x, kind, p, x_hist, pm):
+    """P of every particle from the solution (`_finish`'s first part)."""
+    n = kind.shape[0]
     for i in range(n):
         p[i] = 0.0
         x_hist[i] = 0.0
@@ -913,9 +922,14 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
     # pm: P with +inf for dummies (they take no part in P-hat), so the min has no branch
     for i in range(n):
         pm[i] = np.inf if kind[i] == DUMMY else p[i]
-    out = 0
-    umax2 = 0.0
-    for i in range(n):
+
+
+@njit(cache=True, error_model="numpy")
+def _finish_rows(lo, hi, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt, p, pm,
+                 phat, pos_out, vel_out):
+    """P-hat, the gradient (3) and the correction of `_finish` for particles lo..hi-1
+    (rows are independent: they read P, not each other's results)."""
+    for i in range(lo, hi):
         ki = kind[i]
         if not awake[i] or ki == DUMMY:
             phat[i] = 0.0
@@ -949,8 +963,16 @@ def _finish(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
         vel_out[i, 1] = uy
         pos_out[i, 0] = px
         pos_out[i, 1] = py
-    # stage 11 after every gradient is taken (they read P of the particles leaving)
-    for i in range(n):
+
+
+@njit(cache=True, error_model="numpy")
+def _outflow(pos_out, vel_out, kind, xmin, xmax, ymin, ymax, p):
+    """Stage 11 of `_finish`, after every gradient is taken (they read P of the particles
+    leaving): fluid outside the domain becomes ghost.  Returns (outflow count, max |u|
+    over fluid that stayed)."""
+    out = 0
+    umax2 = 0.0
+    for i in range(kind.shape[0]):
         if kind[i] != FLUID:
             continue
         px = pos_out[i, 0]
@@ -1149,9 +1171,13 @@ class NumbaBackend:
         pos3, vel3 = np.empty((n, 2)), np.empty((n, 2))
         self._x1, self._x2 = self._x2, self._x1          # x2 is now the older solution
         xmin, xmax, ymin, ymax = self.domain
-        n_out, umax = _finish(m, self.rows, self.x, pos2, vel2, kind, awake, off, offn, nbr,
-                              inv, P.re_n, DIM / (C.n0_n * P.rho), dt, xmin, xmax, ymin,
-                              ymax, p, self._x1, self.pm, self.phat, pos3, vel3)
+        args = (m, self.rows, self.x, pos2, vel2, kind, awake, off, offn, nbr, inv, P.re_n,
+                DIM / (C.n0_n * P.rho), dt, xmin, xmax, ymin, ymax, p, self._x1, self.pm,
+                self.phat, pos3, vel3)
+        if par:
+            n_out, umax = threaded.finish(self._ba, *args)
+        else:
+            n_out, umax = _finish(*args)
         self._hist += 1
         self._last_p = p
         return State(pos3, vel3, p, kind), StepInfo(

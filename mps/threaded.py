@@ -26,7 +26,7 @@ from numba import njit, prange
 
 from .fast import (_visc_rows, _collision_rows, _density_rows, _lower_rows, _upper_rows,
                    _rhs_norm, _block_order, _assemble_rows, _connect, _root_rows,
-                   _scale_rows)
+                   _scale_rows, _finish_prepare, _finish_rows, _outflow)
 from .twolevel import _coarse_solve
 from .pressure import INNER
 from .scene import FLUID
@@ -143,6 +143,18 @@ def x_cuts(bc, pos, off, xmin, xmax, hist, cuts):
     while c < K:
         cuts[c - 1] = xmax
         c += 1
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def finish(bounds, m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
+           xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
+    """`mps.fast._finish` (stages 9b-11) with P-hat, the gradient and the correction on
+    one thread per range of ``bounds``."""
+    _finish_prepare(m, rows, x, kind, p, x_hist, pm)
+    for c in prange(bounds.shape[0] - 1):
+        _finish_rows(bounds[c], bounds[c + 1], pos, vel, kind, awake, off, offn, nbr, inv,
+                     re_n, coef, dt, p, pm, phat, pos_out, vel_out)
+    return _outflow(pos_out, vel_out, kind, xmin, xmax, ymin, ymax, p)
 
 
 @njit(cache=True, error_model="numpy")

@@ -14,6 +14,7 @@ import pytest
 
 from mps import fast, threaded
 from mps.fast import NumbaBackend
+from mps.pressure import INNER
 from mps.scenes import dam_break
 from mps.scenes.weir import weir_surge
 from mps.step import Constants, State
@@ -246,3 +247,30 @@ def test_threaded_assembly_is_the_serial_matrix_renumbered():
     assert np.array_equal(A1[np.ix_(order, order)], A2)
     assert np.array_equal(b1[order], b2) and np.array_equal(s1[order], s2)
     assert np.array_equal(c1[order], c2)
+
+
+def test_threaded_finish_equals_the_serial_one_bitwise():
+    scene = weir_surge(l0=0.04)
+    be, st, P = _stepped(scene, 60)
+    C = Constants.of(P)
+    be.step(st, P.dt)                      # leaves the step's arrays in the backend
+    n = scene.n
+    m = int(np.sum(be.bc == INNER))
+    ba = np.zeros(3, np.int64)
+    threaded.balanced_bounds(be._coff, st.kind, False, ba)
+    outs = []
+    for f, extra in ((fast._finish, ()), (threaded.finish, (ba,))):
+        kind = st.kind.astype(np.int8).copy()
+        arrays = [np.full(n, np.nan) for _ in range(4)] + [np.full((n, 2), np.nan)
+                                                           for _ in range(2)]
+        p, xh, pm, phat, pos3, vel3 = arrays
+        xmin, xmax, ymin, ymax = be.domain
+        res = f(*extra, m, be.rows, be.x, be.pos2, be.vel2, kind, be.awake, be.off, be.offn,
+                be.nbr, be.inv, P.re_n, fast.DIM / (C.n0_n * P.rho), P.dt, xmin, xmax, ymin,
+                ymax, p, xh, pm, phat, pos3, vel3)
+        outs.append((res, kind, arrays))
+    (r0, k0, a0), (r1, k1, a1) = outs
+    assert r0 == r1 and np.array_equal(k0, k1) and m > 100
+    for u, v in zip(a0, a1):
+        assert np.array_equal(u, v, equal_nan=True)
+    assert np.all(np.isfinite(a0[4]))
