@@ -162,12 +162,22 @@ def _pass_one(pos, kind, radius, rows_of, pick):
     """For every particle i of kind ``rows_of`` (-1: every non-ghost): the particles j != i
     of kind ``pick`` (-1: every non-ghost) closer than ``radius``, in cell order (not
     sorted).  Returns (base, cnt, tmp): i's are ``tmp[base[i]:base[i] + cnt[i]]``."""
+    grid = _cell_grid(pos, kind, radius, pick)
+    base = _rooms(kind, rows_of, grid)
     n = pos.shape[0]
-    ncx, ncy, cell_of, start, items, xs, ys = _cell_grid(pos, kind, radius, pick)
-    # one branch-free pass: row i is written at base[i] (room for every point of its three
-    # cell columns, the three cells of a column being contiguous in the sorted order).
-    # Cells of radius/2 (a 5x5 block) test 26% fewer pairs but took 10% longer: the
-    # strips are shorter
+    tmp = np.empty(base[n], np.int32)
+    cnt = np.zeros(n, np.int64)
+    _test_rows(0, n, pos, radius, grid, base, cnt, tmp)
+    return base, cnt, tmp
+
+
+@njit(cache=True, error_model="numpy")
+def _rooms(kind, rows_of, grid):
+    """Where `_pass_one` writes row i: ``base[i]``, with room for every point of its
+    three cell columns (the three cells of a column are contiguous in the sorted order);
+    rows not of kind ``rows_of`` (-1: every non-ghost) get none."""
+    ncx, ncy, cell_of, start, items, xs, ys = grid
+    n = kind.shape[0]
     base = np.zeros(n + 1, np.int64)
     for i in range(n):
         c = cell_of[i]
@@ -179,10 +189,17 @@ def _pass_one(pos, kind, radius, rows_of, pick):
                 room += (start[ox * ncy + min(cy + 1, ncy - 1) + 1] -
                          start[ox * ncy + max(cy - 1, 0)])
         base[i + 1] = base[i] + room
-    tmp = np.empty(base[n], np.int32)
-    cnt = np.zeros(n, np.int64)
+    return base
+
+
+@njit(cache=True, error_model="numpy")
+def _test_rows(lo, hi, pos, radius, grid, base, cnt, tmp):
+    """Rows lo..hi-1 of `_pass_one`: one branch-free pass over the three cell columns
+    around i, row i written at ``tmp[base[i]:]`` (``cnt[i]`` entries).  Cells of radius/2
+    (a 5x5 block) test 26% fewer pairs but took 10% longer: the strips are shorter."""
+    ncx, ncy, cell_of, start, items, xs, ys = grid
     r2 = radius * radius
-    for i in range(n):
+    for i in range(lo, hi):
         if base[i + 1] == base[i]:
             continue
         c = cell_of[i]
@@ -201,7 +218,6 @@ def _pass_one(pos, kind, radius, rows_of, pick):
                 tmp[k] = j
                 k += (dx * dx + dy * dy < r2) & (j != i)
         cnt[i] = k - base[i]
-    return base, cnt, tmp
 
 
 @njit(cache=True, error_model="numpy")
@@ -258,8 +274,15 @@ def _candidates(pos, kind, radius, soff, scol):
     (row j gets i, i ascending) gives every fluid row complete and sorted; a wall row
     merges its (sorted) fluid neighbours with its static list.  Returns (off, cand, the
     longest row's length)."""
-    n = pos.shape[0]
     base, cnt, tmp = _pass_one(pos, kind, radius, -1, FLUID)
+    return _merge_rows(kind, soff, scol, base, cnt, tmp)
+
+
+@njit(cache=True, error_model="numpy")
+def _merge_rows(kind, soff, scol, base, cnt, tmp):
+    """The candidate list of `_candidates` from the fluid pairs found by `_pass_one`
+    (``base, cnt, tmp``) and the static list.  Returns (off, cand, width)."""
+    n = kind.shape[0]
     deg = np.zeros(n, np.int64)
     for i in range(n):
         for q in range(base[i], base[i] + cnt[i]):
@@ -1071,7 +1094,12 @@ class NumbaBackend:
                 self._soff, self._scol = _static_list(pos, kind, R)
                 self._spos[:] = pos
                 self._skind[:] = kind
-            self._coff, self._cand, width = _candidates(pos, kind, R, self._soff, self._scol)
+            if self._threaded is not None:
+                self._coff, self._cand, width = self._threaded.candidates(
+                    pos, kind, R, self._soff, self._scol, self.threads)
+            else:
+                self._coff, self._cand, width = _candidates(pos, kind, R, self._soff,
+                                                            self._scol)
             _remember(pos, kind, self._ref, self._ghost)
             self.rebuilds += 1
             cap = len(self._cand)

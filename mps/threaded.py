@@ -26,7 +26,8 @@ from numba import njit, prange
 
 from .fast import (_visc_rows, _collision_rows, _density_rows, _lower_rows, _upper_rows,
                    _rhs_norm, _block_order, _assemble_rows, _connect, _root_rows,
-                   _scale_rows, _finish_prepare, _finish_rows, _outflow)
+                   _scale_rows, _finish_prepare, _finish_rows, _outflow, _cell_grid, _rooms,
+                   _test_rows, _merge_rows)
 from .twolevel import _coarse_solve
 from .pressure import INNER
 from .scene import FLUID
@@ -55,6 +56,26 @@ def balanced_bounds(coff, kind, fluid_only, out):
     while c <= nc:
         out[c] = n
         c += 1
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def candidates(pos, kind, radius, soff, scol, nparts):
+    """`mps.fast._candidates` (the Verlet candidate list) with its distance tests on
+    ``nparts`` threads, each on a range of rows of equal room (`mps.fast._rooms`); the
+    same list."""
+    grid = _cell_grid(pos, kind, radius, FLUID)
+    base = _rooms(kind, -1, grid)
+    n = kind.shape[0]
+    tmp = np.empty(base[n], np.int32)
+    cnt = np.zeros(n, np.int64)
+    bounds = np.empty(nparts + 1, np.int64)
+    bounds[0] = 0
+    bounds[nparts] = n
+    for c in range(1, nparts):
+        bounds[c] = min(np.searchsorted(base, base[n] * c // nparts), n)
+    for c in prange(nparts):
+        _test_rows(bounds[c], bounds[c + 1], pos, radius, grid, base, cnt, tmp)
+    return _merge_rows(kind, soff, scol, base, cnt, tmp)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")

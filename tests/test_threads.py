@@ -274,3 +274,16 @@ def test_threaded_finish_equals_the_serial_one_bitwise():
     for u, v in zip(a0, a1):
         assert np.array_equal(u, v, equal_nan=True)
     assert np.all(np.isfinite(a0[4]))
+
+
+@pytest.mark.parametrize("nparts", [2, 3])
+def test_threaded_candidate_list_is_the_serial_one(nparts):
+    scene = weir_surge(l0=0.02)
+    be, st, P = _stepped(scene, 200)
+    kind = st.kind.astype(np.int8)
+    R = P.re_lap + be.skin
+    soff, scol = fast._static_list(st.pos, kind, R)
+    off1, cand1, w1 = fast._candidates(st.pos, kind, R, soff, scol)
+    off2, cand2, w2 = threaded.candidates(st.pos, kind, R, soff, scol, nparts)
+    assert len(cand1) > 10000 and w1 == w2
+    assert np.array_equal(off1, off2) and np.array_equal(cand1, cand2)
