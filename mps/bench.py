@@ -25,7 +25,10 @@ source ('textbook', 'mixed'), and the weir's "model only what a scene needs" swi
 Baselines measured in the same run: a textbook mode (all-pairs neighbour search by
 `mps.neighbors.brute_force_pairs` and a dense direct solve, as the textbook program does)
 at small sizes, and numpy against numba at every size of the speed and scaling sections
-(with ``--full`` also at every size of the tank, dam-break and weir ladders).
+(with ``--full`` also at every size of the tank, dam-break and weir ladders), and the
+two interleaved step by step on the class scene (`interleaved`).  Every run is serial
+except the target runs repeated on ``--threads K`` threads (default 2 where the machine
+has 2 CPUs or more; 1: none), which are marked so.
 
 Timing: ``wall`` is the whole `mps.simulate.run` (gauges and checks included);
 ``engine`` is the time spent inside the backend's ``step`` only.  The one-time numba
@@ -160,7 +163,7 @@ def _record(case, variant, backend, scene, res, engine, extra_errors, t_end):
                 particle_steps_per_s=float(m["particle_steps_per_second"]),
                 engine_particle_steps_per_s=(n * steps / engine_s if engine_s > 0 else 0.0),
                 cg_iterations_per_step=float(cg.mean()) if len(cg) else 0.0,
-                peak_mb=None, errors=extra_errors)
+                threads=int(m.get("threads", 1)), peak_mb=None, errors=extra_errors)
 
 
 def _tank_errors(scene, res):
@@ -233,7 +236,8 @@ GRIDS = {
         weir_l0=(0.1, 0.08, 0.06, 0.05), weir_t_end=2.0, weir_extra=[],
         weir_switch_l0=0.08, weir_numpy=(),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=40, textbook_db=(0.025,),
-        textbook_steps=5, scaling_weir=(), tol_ladder_l0=None, targets=False),
+        textbook_steps=5, scaling_weir=(), tol_ladder_l0=None, targets=False,
+        interleaved_l0=(0.08,), interleaved_steps=20),
     "default": dict(
         tank_height=0.5, tank_ratios=(10, 20, 30, 40), tank_t_end=2.0,
         tank_extra=[("mixed+QC", ACCURATE, 10), ("mixed+QC", ACCURATE, 20),
@@ -247,7 +251,8 @@ GRIDS = {
         weir_switch_l0=0.04, weir_numpy=(0.08,),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=200, textbook_db=(0.025, 0.0125),
         textbook_steps=10, scaling_weir=(0.04, 0.03, 0.02, 0.015), tol_ladder_l0=0.05,
-        targets=True, target_repeats=1),
+        targets=True, target_repeats=1, interleaved_l0=(0.08, 0.05, 0.04),
+        interleaved_steps=200),
     "full": dict(
         tank_height=0.5, tank_ratios=(10, 20, 30, 40, 50), tank_t_end=2.0,
         tank_extra=[("mixed+QC", ACCURATE, k) for k in (10, 20, 30, 40, 50)] +
@@ -261,7 +266,8 @@ GRIDS = {
         weir_switch_l0=0.04, weir_numpy=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=300, textbook_db=(0.025, 0.0125, 0.01),
         textbook_steps=5, scaling_weir=(0.04, 0.03, 0.02, 0.015, 0.01), tol_ladder_l0=0.04,
-        targets=True, target_repeats=3),
+        targets=True, target_repeats=3, interleaved_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
+        interleaved_steps=300),
 }
 TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)
 
@@ -270,8 +276,10 @@ def _log(msg):
     print(msg, file=sys.stderr, flush=True)
 
 
-def run_grid(mode="quick", backends=("numba", "numpy")):
-    """Run the grid of ``mode`` ('quick', 'default', 'full'); returns the list of records."""
+def run_grid(mode="quick", backends=("numba", "numpy"), threads=1):
+    """Run the grid of ``mode`` ('quick', 'default', 'full'); returns (records, compile
+    seconds, interleaved ratios).  ``threads`` > 1 adds the target runs on that many
+    threads (everything else is serial)."""
     from .scenes import hydrostatic_tank, dam_break, MM_A
     from .scenes.weir import weir_surge, class_scene
     G = GRIDS[mode]
@@ -376,11 +384,47 @@ def run_grid(mode="quick", backends=("numba", "numpy")):
         # the best, and every run is in the table
         reps = G["target_repeats"]
         for k in range(reps):
-            for name, sc in (("target class scene 3 s", class_scene()),
-                             ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
-                add("target", name + (f" #{k + 1}" if reps > 1 else ""), "numba", sc, 3.0,
-                    lambda r, sc=sc: _weir_measures(sc, r), snapshot_interval=0.75)
-    return runs, compile_s
+            for th in sorted({1, threads}):
+                for name, sc in (("target class scene 3 s", class_scene()),
+                                 ("target paper l0=0.02 3 s", weir_surge(l0=0.02))):
+                    add("target", name + (f", {th} threads" if th > 1 else "") +
+                        (f" #{k + 1}" if reps > 1 else ""), "numba", sc, 3.0,
+                        lambda r, sc=sc: _weir_measures(sc, r), snapshot_interval=0.75,
+                        threads=th)
+    inter = []
+    if "numba" in backends and "numpy" in backends:
+        for l0 in G["interleaved_l0"]:
+            inter.append(interleaved(class_scene(l0=l0), G["interleaved_steps"]))
+            x = inter[-1]
+            _log(f"  interleaved class scene l0={l0:<6g} N={x['n_particles']:6d} numpy "
+                 f"{x['numpy_ms']:.3f} numba {x['numba_ms']:.3f} ms/step, {x['ratio']:.2f}x")
+    return runs, compile_s, inter
+
+
+def interleaved(scene, steps):
+    """numpy and numba stepping the same scene in turns, one step each, the order swapped
+    every step, so that both see the same machine: the VM's speed drifts by up to 1.7x
+    between phases, which enters a ratio of two runs made one after the other.  Engine
+    time of ``step`` only, after 5 steps of warm-up, at the scene's dt.  Returns a dict
+    with the milliseconds per step of each and their ratio."""
+    from .fast import NumbaBackend
+    from .step import Constants, NumpyBackend, State
+    P = scene.params
+    C = Constants.of(P)
+    bes = {"numpy": NumpyBackend(scene, P, C), "numba": NumbaBackend(scene, P, C)}
+    st = {k: State(scene.pos.astype(float).copy(), scene.vel.astype(float).copy(),
+                   np.zeros(scene.n), scene.kind.astype(np.int8).copy()) for k in bes}
+    spent = {k: 0.0 for k in bes}
+    for i in range(steps + 5):
+        for k in (("numpy", "numba") if i % 2 == 0 else ("numba", "numpy")):
+            t0 = time.perf_counter()
+            st[k], _ = bes[k].step(st[k], P.dt)
+            if i >= 5:
+                spent[k] += time.perf_counter() - t0
+    ms = {k: 1e3 * v / steps for k, v in spent.items()}
+    return dict(variant="class scene", l0=float(scene.l0),
+                n_particles=int(sum(scene.counts().values())), steps=steps,
+                numpy_ms=ms["numpy"], numba_ms=ms["numba"], ratio=ms["numpy"] / ms["numba"])
 
 
 def _weir_reference(weir_runs):
@@ -492,7 +536,9 @@ def ratios(runs):
     return out
 
 
-def targets(runs, scal):
+def targets(runs, scal, inter=()):
+    """The issue's targets from the runs (best of the repeated target runs, each target
+    serial and, where run, on threads) and the interleaved numpy/numba ratios."""
     t = {}
     groups = {}
     for r in runs:
@@ -504,14 +550,19 @@ def targets(runs, scal):
         best = min(rs, key=lambda r: r["wall_s"])
         of = f" (best of {len(rs)}: {', '.join(f'{w:.2f}' for w in walls)} s)" \
             if len(rs) > 1 else ""
-        if v == "target class scene 3 s":
-            t[f"class scene 3 s wall <= 1.5 s{of}"] = best["wall_s"]
-        if v == "target paper l0=0.02 3 s":
-            t[f"paper l0=0.02 3 s wall <= 10 s{of}"] = best["wall_s"]
-            t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run)"] = \
+        base, _, th = v.partition(", ")
+        on = f", {th}" if th else ""
+        if base == "target class scene 3 s":
+            t[f"class scene 3 s wall <= 1.5 s{on}{of}"] = best["wall_s"]
+        if base == "target paper l0=0.02 3 s":
+            t[f"paper l0=0.02 3 s wall <= 10 s{on}{of}"] = best["wall_s"]
+            t[f"particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run){on}"] = \
                 best["particle_steps_per_s"]
-            t["particle-steps/s at >= 3000 particles >= 1.5e6 (engine, same run)"] = \
+            t[f"particle-steps/s at >= 3000 particles >= 1.5e6 (engine, same run){on}"] = \
                 best["engine_particle_steps_per_s"]
+    if inter:
+        t["numpy/numba interleaved step by step (class scene), max over sizes, <= 8"] = \
+            max(x["ratio"] for x in inter)
     s = [r for r in runs if r["case"] == "scaling" and r["backend"] == "numba"]
     s = [r for r in s if 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9]
     if len(s) >= 2:
@@ -524,9 +575,9 @@ def targets(runs, scal):
             [r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"]) for r in s])
     rat = [x for x in ratios(runs) if x["slow"] == "numpy"]
     if rat:
-        t["numpy/numba engine CPU time per step, max over sizes, <= 8"] = \
+        t["numpy/numba engine CPU time per step, separate runs, max over sizes, <= 8"] = \
             max(x.get("ratio_cpu", x["ratio_engine"]) for x in rat)
-        t["numpy/numba engine CPU time per step, median over sizes"] = \
+        t["numpy/numba engine CPU time per step, separate runs, median over sizes"] = \
             float(np.median([x.get("ratio_cpu", x["ratio_engine"]) for x in rat]))
     for r in runs:
         e = r["errors"]
@@ -556,7 +607,8 @@ def markdown(report):
     runs = report["runs"]
     lines = [f"# MPS work-precision benchmark ({report['mode']})", "",
              f"{report['machine']['when']}, {report['machine']['cpus']} CPUs, numba threads "
-             f"{report['machine']['numba_threads']}, load before {report['machine']['load_before']}"
+             f"{report['machine']['numba_threads']} (every run serial but the target runs "
+             f"marked with threads), load before {report['machine']['load_before']}"
              f", after {report['machine']['load_after']}; numba compile "
              f"{report['compile_seconds']:.1f} s (excluded).", "",
              "wall = whole run (gauges, checks); engine = inside the backend's step; engine CPU "
@@ -584,6 +636,17 @@ def markdown(report):
         lines.append(f"| {x['case']} | {x['variant']} | {x['l0']:.4g} | {x['n_particles']} | "
                      f"{x['slow']}/numba | {x.get('ratio_cpu', float('nan')):.2f} | "
                      f"{x['ratio_engine']:.2f} | {x['ratio_wall']:.2f} |")
+    if report.get("interleaved"):
+        lines += ["", "## numpy against numba, interleaved step by step", "",
+                  "Both backends step the same scene in turns in one process, the order "
+                  "swapped every step, so both see the same machine (the ratios above come "
+                  "from runs made one after the other).", "",
+                  "| scene | l0 | N | steps | numpy ms/step | numba ms/step | ratio |",
+                  "|---|---|---|---|---|---|---|"]
+        for x in report["interleaved"]:
+            lines.append(f"| {x['variant']} | {x['l0']:.4g} | {x['n_particles']} | "
+                         f"{x['steps']} | {x['numpy_ms']:.3f} | {x['numba_ms']:.3f} | "
+                         f"{x['ratio']:.2f} |")
     lines += ["", "## Pareto fronts (wall s, error)", ""]
     for case, pts in report["pareto"].items():
         txt = "; ".join(f"{p['variant']} {p['backend']} ({p['wall_s']:.2f} s, {p['error']:.3g})"
@@ -669,8 +732,11 @@ def _load():
         return float("nan")
 
 
-def bench(mode="quick", out="bench-out", threads=1, backends=("numba", "numpy")):
-    """Run the benchmark of ``mode`` and write its files to ``out``; returns the report."""
+def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy")):
+    """Run the benchmark of ``mode`` and write its files to ``out``; returns the report.
+
+    ``threads``: the thread count of the extra target runs on threads (None: 2 where the
+    machine has 2 CPUs or more, else 1 = none); every other run is serial."""
     if mode not in GRIDS:
         raise ValueError(f"mode={mode!r} is not known; mode must be one of {', '.join(GRIDS)}")
     os.makedirs(out, exist_ok=True)
@@ -678,20 +744,20 @@ def bench(mode="quick", out="bench-out", threads=1, backends=("numba", "numpy"))
     if not numba_available():
         backends = tuple(b for b in backends if b != "numba")
     nthreads = None
+    if threads is None:
+        threads = 2 if (os.cpu_count() or 1) >= 2 else 1
     if "numba" in backends:
         import numba
-        if threads is not None:
-            numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
         nthreads = numba.get_num_threads()
     load0 = _load()
     t0 = time.perf_counter()
-    runs, compile_s = run_grid(mode, backends)
+    runs, compile_s, inter = run_grid(mode, backends, threads=threads)
     report = dict(mode=mode, machine=dict(
         when=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), cpus=os.cpu_count(),
-        numba_threads=nthreads, python=platform.python_version(),
+        numba_threads=nthreads, target_threads=threads, python=platform.python_version(),
         load_before=round(load0, 2), load_after=round(_load(), 2),
         peak_rss_mb=_maxrss_mb()), compile_seconds=compile_s,
-        total_seconds=time.perf_counter() - t0, runs=runs)
+        total_seconds=time.perf_counter() - t0, runs=runs, interleaved=inter)
     return render(report, out)
 
 
@@ -702,7 +768,7 @@ def render(report, out):
     report["pareto"] = fronts(runs)
     report["scaling"] = scaling(runs)
     report["ratios"] = ratios(runs)
-    report["targets"] = targets(runs, report["scaling"])
+    report["targets"] = targets(runs, report["scaling"], report.get("interleaved", []))
     report.pop("plots", None)
     with open(os.path.join(out, "bench.json"), "w", encoding="utf-8") as fh:
         json.dump(report, fh, indent=1, default=jsonable)
@@ -727,9 +793,9 @@ def main(args):
     if getattr(args, "quick", False) and getattr(args, "full", False):
         raise ValueError("--quick and --full exclude each other; give at most one")
     out = args.out or "bench-out"
-    threads = getattr(args, "threads", 1)
-    if threads is not None and (threads < 1 or threads > 256):
-        raise ValueError(f"threads={threads} is out of range; threads must be in [1, 256]")
+    threads = getattr(args, "threads", None)
+    if threads is not None and (threads < 1 or threads > 64):
+        raise ValueError(f"threads={threads} is out of range; threads must be in [1, 64]")
     rep = bench(mode, out, threads=threads)
     print(open(os.path.join(out, "bench.md"), encoding="utf-8").read())
     for p in ["bench.json", "bench.md"]:

@@ -158,7 +158,7 @@ def _run_scene(args, builder):
           f"dt = {scene.params.dt:g} s, t_end = {t_end:g} s", file=sys.stderr)
     status = EXIT_OK
     try:
-        result = run(scene, t_end, backend=args.backend,
+        result = run(scene, t_end, backend=args.backend, threads=args.threads,
                      progress=None if args.quiet else progress_printer())
     except SimulationUnstable as e:
         print(f"\nerror: {e}", file=sys.stderr)
@@ -170,11 +170,18 @@ def _run_scene(args, builder):
     return status
 
 
+def add_threads(p):
+    p.add_argument("--threads", type=int, default=1,
+                   help="numba threads for the step (default 1, serial; 2 on a 2-core machine "
+                        "runs the paper scene about 20%% faster when nothing else runs)")
+
+
 def _add_common(p, l0_help="particle size [m]"):
     p.add_argument("--l0", type=float, default=None, help=l0_help)
     p.add_argument("--t-end", type=float, default=None, help="simulated time [s]")
     p.add_argument("--dt", type=float, default=None, help="time step [s]")
     p.add_argument("--backend", default="auto", help="numba, numpy or auto (default)")
+    add_threads(p)
     p.add_argument("--cg-tol", type=float, default=None, dest="cg_tol",
                    help="pressure solver tolerance")
     p.add_argument("--source", default=None, help="PPE source: textbook (default) or mixed")
@@ -197,9 +204,9 @@ def build_parser():
     p.add_argument("--quick", action="store_true")
     p.add_argument("--full", action="store_true")
     p.add_argument("--out", default=None)
-    p.add_argument("--threads", type=int, default=1,
-                   help="numba threads (default 1; the numba kernels are serial, so this "
-                        "only matters for numba's own helpers)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="threads of the extra target runs on threads (default 2 on a machine "
+                        "with 2 CPUs or more; 1: none); every other run is serial")
     p.set_defaults(builder=None)
     from . import cli_extra
     cli_extra.register(sub)

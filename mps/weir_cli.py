@@ -10,6 +10,7 @@ FIG2_TIMES = (1.10, 1.30, 1.50, 1.70, 1.90, 2.10, 2.30)
 
 
 def add_parser(sub):
+    from .cli import add_threads
     p = sub.add_parser("weir", help="the paper's surge over a weir (hydrographs, snapshots)")
     p.add_argument("--l0", type=float, default=0.02, help="particle size [m] (paper: 0.02)")
     p.add_argument("--slope", type=float, default=10.0, help="bed slope [degrees], 0-45")
@@ -26,6 +27,7 @@ def add_parser(sub):
     p.add_argument("--x-end", type=float, default=None,
                    help="compute only up to this x [m] (water past it leaves)")
     p.add_argument("--backend", default="auto", help="numba, numpy or auto (default)")
+    add_threads(p)
     p.add_argument("--cg-tol", type=float, default=None, dest="cg_tol")
     p.add_argument("--source", default=None, help="PPE source: textbook (default) or mixed")
     p.add_argument("--surges", type=int, default=1,

@@ -40,15 +40,23 @@ def test_repeated_target_runs_report_the_best_and_list_every_run():
                     particle_steps_per_s=n * steps / wall,
                     engine_particle_steps_per_s=n * steps / (0.9 * wall), errors={})
     runs = [rec("target paper l0=0.02 3 s #1", 11.0), rec("target paper l0=0.02 3 s #2", 9.5),
-            rec("target paper l0=0.02 3 s #3", 10.2), rec("target class scene 3 s", 1.3)]
+            rec("target paper l0=0.02 3 s #3", 10.2), rec("target class scene 3 s", 1.3),
+            rec("target paper l0=0.02 3 s, 2 threads #1", 8.1),
+            rec("target paper l0=0.02 3 s, 2 threads #2", 7.6)]
     # the still-tank accuracy targets read the numba row, not the numpy row of the same size
     runs += [dict(case="tank", variant="textbook H/l0=40", backend=b, wall_s=1.0, l0=0.0125,
                   n_particles=2176, engine_ms_per_step=ms, engine_cpu_ms_per_step=ms,
                   ms_per_step=ms,
                   errors=dict(error_std=e, error_mean=0.01))
              for b, e, ms in (("numba", 0.5, 1.0), ("numpy", 0.4, 4.0))]
-    t = targets(runs, {})
+    inter = [dict(ratio=6.5), dict(ratio=7.9), dict(ratio=5.0)]
+    t = targets(runs, {}, inter)
     assert t["textbook still tank H/l0=40 spread <= 0.05"] == 0.5
+    # the runs on threads are a target row of their own, never mixed with the serial ones
+    assert t["paper l0=0.02 3 s wall <= 10 s, 2 threads (best of 2: 8.10, 7.60 s)"] == 7.6
+    assert t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run), 2 threads"] \
+        == pytest.approx(3721 * 3000 / 7.6)
+    assert t["numpy/numba interleaved step by step (class scene), max over sizes, <= 8"] == 7.9
     assert t["paper l0=0.02 3 s wall <= 10 s (best of 3: 11.00, 9.50, 10.20 s)"] == 9.5
     assert t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run)"] == \
         pytest.approx(3721 * 3000 / 9.5)
@@ -96,6 +104,10 @@ def test_quick_bench_writes_table_json_and_plots(tmp_path):
                 assert math.isfinite(v), (r["variant"], k, v)
     for case in ("tank", "mm", "weir"):
         assert report["pareto"][case], case
+    # numpy against numba interleaved step by step: a table row per size, a finite ratio
+    inter = report["interleaved"]
+    assert inter and all(math.isfinite(x["ratio"]) and x["ratio"] > 0 for x in inter)
+    assert "## numpy against numba, interleaved step by step" in md
     for v in report["scaling"].values():
         assert math.isfinite(v["exponent"])
     for name in ("work_precision.png", "scaling.png"):

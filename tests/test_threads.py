@@ -287,3 +287,14 @@ def test_threaded_candidate_list_is_the_serial_one(nparts):
     off2, cand2, w2 = threaded.candidates(st.pos, kind, R, soff, scol, nparts)
     assert len(cand1) > 10000 and w1 == w2
     assert np.array_equal(off1, off2) and np.array_equal(cand1, cand2)
+
+
+def test_run_takes_threads_for_numba_only():
+    from mps.simulate import run
+    scene = weir_surge(l0=0.08)
+    res = run(scene, 0.02, backend="numba", threads=2)
+    assert res.meta["status"] == "ok" and res.meta["threads"] == 2
+    with pytest.raises(ValueError, match=r"threads=2 needs the numba backend.*'numpy'"):
+        run(scene, 0.02, backend="numpy", threads=2)
+    with pytest.raises(ValueError, match=r"threads=0 is out of range"):
+        run(scene, 0.02, backend="numba", threads=0)
