@@ -749,6 +749,7 @@ def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy
     if "numba" in backends:
         import numba
         nthreads = numba.get_num_threads()
+        threads = min(threads, numba.config.NUMBA_NUM_THREADS)
     load0 = _load()
     t0 = time.perf_counter()
     runs, compile_s, inter = run_grid(mode, backends, threads=threads)

@@ -21,13 +21,14 @@ Stage by stage it computes what the numpy reference computes (tests hold the two
   Jacobi), warm-started from the previous pressure, stopping on the same criterion as the
   reference (relative residual of the original system <= cg_tol);
 - every work array is allocated once per backend (grown when the neighbour count grows);
-  the kernels are plain serial loops (``cache=True``).  Threads were measured twice
-  (2026-12-14, and 2026-12-15 with every row kernel rewritten for ``prange``,
-  bit-identical for 1 and 2 threads): on this 2-vCPU VM two threads gained 3-9% in a
-  plain run, cost 6-8x when the steps were interleaved with other work (OpenMP workers
-  fall asleep between parallel regions and wake slowly), and the rewritten kernels were
-  5-8% slower on one thread (measured with the order of the two variants alternated
-  every step).  A serial fixed-order loop is also bitwise reproducible by construction.
+  the kernels are plain serial loops (``cache=True``), bitwise reproducible by
+  construction.  ``NumbaBackend(threads=K)`` (opt-in) runs the same row kernels on K
+  ranges of particles of equal work and the pressure solve on K blocks of rows
+  (`mps.threaded`): 0.76-0.87x the serial time per step on the paper scene with 2
+  threads.  Earlier attempts with ``prange`` over the particle index gained 3-9%: the
+  fluid is numbered first, so equal halves of the index range gave one thread nearly all
+  the work.  Kernels compiled with ``parallel`` were 5-8% slower on one thread, so the
+  serial path never calls them.
 
 Kernels: `_active` (idle walls, as `mps.step.active_mask`), `_candidates` (cell-list
 build of the Verlet list, with `_static_list`, `_pass_one`, `_cell_grid`), `_moved`,
@@ -1027,6 +1028,13 @@ class NumbaBackend:
                 or not 1 <= threads <= 64:
             raise ValueError(f"threads={threads!r} is out of range; threads must be an "
                              f"integer in [1, 64]")
+        if threads > 1:
+            import numba
+            if threads > numba.config.NUMBA_NUM_THREADS:
+                raise ValueError(
+                    f"threads={threads} is more than numba's {numba.config.NUMBA_NUM_THREADS}"
+                    f" (NUMBA_NUM_THREADS): threads must be in [1, "
+                    f"{numba.config.NUMBA_NUM_THREADS}] in this process")
         self.threads = int(threads)
         self._bf = np.zeros(self.threads + 1, np.int64)   # ranges of equal fluid work
         self._ba = np.zeros(self.threads + 1, np.int64)   # ranges of equal row work

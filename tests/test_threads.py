@@ -120,9 +120,14 @@ def test_threads_out_of_range_is_a_clear_error(threads):
 
 
 def _blocked_system(scene, steps, threads=2):
-    """Step ``scene`` on ``threads`` threads; the last step's system, numbered in blocks."""
+    """Step ``scene`` with rows in ``threads`` blocks; the last step's system.  (More
+    blocks than numba has threads is not allowed through the backend; the kernels take
+    any number, run a few blocks per thread, and are tested so.)"""
     P = scene.params
-    be = NumbaBackend(scene, P, Constants.of(P), threads=threads)
+    be = NumbaBackend(scene, P, Constants.of(P), threads=2)
+    be._cuts = np.zeros(threads - 1)
+    be._blocks = np.zeros(threads + 2, np.int64)
+    be._parts = np.zeros((3, threads), np.int64)
     st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
                scene.kind.astype(np.int8).copy())
     for _ in range(steps):
@@ -298,3 +303,15 @@ def test_run_takes_threads_for_numba_only():
         run(scene, 0.02, backend="numpy", threads=2)
     with pytest.raises(ValueError, match=r"threads=0 is out of range"):
         run(scene, 0.02, backend="numba", threads=0)
+
+
+def test_more_threads_than_numba_has_is_a_clear_error(tmp_path):
+    import subprocess
+    import sys
+    code = ("from mps.scenes.weir import weir_surge; from mps.simulate import run; "
+            "run(weir_surge(l0=0.08), 0.01, backend='numba', threads=2)")
+    env = dict(__import__("os").environ, NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert p.returncode != 0
+    assert "threads=2 is more than numba's 1 (NUMBA_NUM_THREADS)" in p.stderr
