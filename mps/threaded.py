@@ -9,15 +9,32 @@ the viscosity kernel mid-surge, two threads took 0.213 ms against 0.212 serial. 
 the candidate count reaches half, they took 0.115 ms (1.85x).  `balanced_bounds` makes
 those cuts, once per candidate-list rebuild.
 
-Every row kernel here computes each row exactly as its serial twin (`mps.fast._visc_rows`,
-`_collision_rows`, `_density_rows` do the work in both), so the results do not depend on
-the thread count: the tests hold them bitwise equal.  The pressure solve on threads is in
-`mps.twolevel` (`solve_twolevel` with ``blocks``, the row blocks of `x_cuts` and
-`mps.fast._block_order`).
+Every row kernel here (`candidates`, `visc_predict`, `collision`, `neighbours_density`,
+`finish`) computes each row exactly as its serial twin, through the same row-range
+function of `mps.fast`, so its results do not depend on the thread count: the tests hold
+them bitwise equal.  The pressure system is different only in its numbering: `x_cuts`
+splits the rows along x into blocks of equal work, `mps.fast._block_order` numbers each
+block's rows together and the rows coupled to a lower block (a thin separator) last, and
+`assemble` builds the matrix one block per thread.  Then no two blocks are coupled, both
+triangular sweeps of each CG iteration run one block per thread (`pcg_two_level`, called
+by `mps.twolevel.solve_twolevel` with ``blocks``), and only the separator's rows and the
+coarse solve are serial.  Gauss-Seidel in that order is the same preconditioner for
+another ordering: 11.6 iterations per step on the paper scene either way.
 
-Opt-in, because on a 2-core machine shared with other work (a browser, a notebook kernel,
-another run) a parallel region waits for its slowest thread: a thread that the system
-has descheduled stalls the whole step.
+Measured on this 2-vCPU VM (paper scene, 3 s of flow, serial and threaded runs in turns):
+0.76-0.87x the serial wall time while the machine was quiet; 1.0-1.06x (no gain) in a
+phase where the serial runs themselves were 50% slower than usual; and in one benchmark
+the first threaded runs took 12x (class scene, 16.3 s) and 1.6x (paper, 19.7 s) the
+serial time, with both vCPUs busy: a parallel region waits for its slowest thread, and
+a vCPU the host does not run stalls every region.  The row kernels gain 1.5-1.85x on two
+threads, the triangular sweeps only about 1.3x even with no synchronisation at all (each
+thread sweeping its own block 2,000 times: 14-19 against 23 us serial), so the solve, 40%
+of a step, limits the gain.
+
+Hence opt-in, and the serial path is the default everywhere (the dashboard, the web
+page, the lessons, the benchmark's ladders): on a machine shared with other work (a
+browser, a notebook kernel, another run, another tenant of the host) a descheduled
+thread stalls the whole step.
 """
 from __future__ import annotations
 
