@@ -172,8 +172,9 @@ def _run_scene(args, builder):
 
 def add_threads(p):
     p.add_argument("--threads", type=int, default=1,
-                   help="numba threads for the step (default 1, serial; 2 on a 2-core machine "
-                        "runs the paper scene about 20%% faster when nothing else runs)")
+                   help="numba threads for the step (default 1, serial; on a quiet 2-core "
+                        "machine 2 threads ran the paper scene 13-24%% faster, on a busy one "
+                        "no faster or slower)")
 
 
 def _add_common(p, l0_help="particle size [m]"):
