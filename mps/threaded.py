@@ -222,6 +222,34 @@ def _norm_restrict_rows(lo, hi, mc, lzptr, lzcol, lzval, rh, ecp_c):
 
 
 @njit(cache=True, error_model="numpy")
+def _residual_rows(lo, hi, ptr, col, vs, sq, b, t, u):
+    """Rows lo..hi-1 of u = D^-1/2 b - A~ t; returns their share of |D^1/2 u|^2."""
+    s2 = 0.0
+    for k in range(lo, hi):
+        acc = t[k]
+        for qq in range(ptr[k], ptr[k + 1]):
+            acc -= vs[qq] * t[col[qq]]
+        uk = b[k] / sq[k] - acc
+        u[k] = uk
+        v = sq[k] * uk
+        s2 += v * v
+    return s2
+
+
+@njit(cache=True, error_model="numpy")
+def _true_norm_rows(lo, hi, ptr, mid, col, vs, sq, rh):
+    """Rows lo..hi-1's share of |D^1/2 K r^|^2 (`mps.fast._true_norm`)."""
+    s2 = 0.0
+    for k in range(lo, hi):
+        acc = rh[k]
+        for qq in range(ptr[k], mid[k]):
+            acc -= vs[qq] * rh[col[qq]]
+        v = sq[k] * acc
+        s2 += v * v
+    return s2
+
+
+@njit(cache=True, error_model="numpy")
 def _sum_parts(nb, mc, ecp, ec, ec0):
     """ec = ec0 = the sum of the blocks' shares of Y^T r^."""
     for c in range(mc):
@@ -239,6 +267,8 @@ def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzpt
     stopping test) on K threads, for rows numbered in K blocks and a separator by
     `mps.fast._block_order` (``blocks``, length K + 2).
 
+    The control flow (warm start, restarts, the stopping test confirmed on a fresh
+    residual) is the serial solver's line for line; the row loops are split by block.
     Each iteration has two parallel regions, one block per thread, so that a thread
     keeps working on its own rows: (A) the new direction p, then t = K^-T p, then
     K^-1 (p - t) in place of u, q and this block's share of p.q, with the separator's
@@ -276,18 +306,8 @@ def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzpt
             for c in prange(K):
                 _upper_rows(blocks[c], blocks[c + 1], ptr, mid, col, vs, yh, t)
         for c in prange(K):
-            lo = blocks[c]
-            hi = blocks[c + 1] if c < K - 1 else m
-            s2 = 0.0
-            for k in range(lo, hi):
-                acc = t[k]
-                for qq in range(ptr[k], ptr[k + 1]):
-                    acc -= vs[qq] * t[col[qq]]
-                uk = b[k] / sq[k] - acc
-                u[k] = uk
-                v = sq[k] * uk
-                s2 += v * v
-            parts[c] = s2
+            parts[c] = _residual_rows(blocks[c], blocks[c + 1] if c < K - 1 else m, ptr,
+                                      col, vs, sq, b, t, u)
         tn = np.sqrt(parts[:K].sum())
         res = tn / bnorm
         if tn <= goal:
@@ -354,16 +374,8 @@ def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzpt
             if ratio * np.sqrt(rr) <= 2.0 * goal or it == maxiter:
                 # |b - A x| = |D^1/2 K r^| for the recursive r^ (confirmed above on exit)
                 for c in prange(K):
-                    lo = blocks[c]
-                    hi = blocks[c + 1] if c < K - 1 else m
-                    s2 = 0.0
-                    for k in range(lo, hi):
-                        acc = rh[k]
-                        for qq in range(ptr[k], mid[k]):
-                            acc -= vs[qq] * rh[col[qq]]
-                        v = sq[k] * acc
-                        s2 += v * v
-                    parts[c] = s2
+                    parts[c] = _true_norm_rows(blocks[c], blocks[c + 1] if c < K - 1 else m,
+                                               ptr, mid, col, vs, sq, rh)
                 tn = np.sqrt(parts[:K].sum())
                 ratio = tn / np.sqrt(rr) if rr > 0.0 else 1.0
                 if tn <= goal:

@@ -24,3 +24,22 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def scaled_system(scene, steps, backend=None):
+    """Step ``scene`` with a NumbaBackend (``backend``, or a new serial one) and return the
+    last step's scaled pressure system as a dict (CSR ``ptr, mid, col, vs``, ``sq``, ``b``,
+    the rows' positions ``xy``, ``rows``, ``l0``), as the solver tests take it."""
+    from mps.fast import NumbaBackend
+    P = scene.params
+    be = NumbaBackend(scene, P, Constants.of(P)) if backend is None else backend
+    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
+               scene.kind.astype(np.int8).copy())
+    for _ in range(steps):
+        st, info = be.step(st, P.dt)
+    m = info.n_inner
+    nz = be.ptr[m]
+    return dict(m=m, ptr=be.ptr[:m + 1].copy(), mid=be.mid[:m].copy(),
+                col=be.col[:nz].copy(), vs=be.vs[:nz].copy(), sq=be.sq[:m].copy(),
+                b=be.b[:m].copy(), xy=be.pos2[be.rows[:m]].copy(),
+                rows=be.rows[:m].copy(), l0=P.l0)

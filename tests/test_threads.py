@@ -20,6 +20,8 @@ from mps.scenes.weir import weir_surge
 from mps.step import Constants, State
 from mps.twolevel import TwoLevelWork, solve_twolevel
 
+from helpers import scaled_system
+
 TOL = 1e-8
 
 
@@ -128,16 +130,9 @@ def _blocked_system(scene, steps, threads=2):
     be._cuts = np.zeros(threads - 1)
     be._blocks = np.zeros(threads + 2, np.int64)
     be._parts = np.zeros((3, threads), np.int64)
-    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
-               scene.kind.astype(np.int8).copy())
-    for _ in range(steps):
-        st, info = be.step(st, P.dt)
-    m = info.n_inner
-    nz = be.ptr[m]
-    return dict(m=m, ptr=be.ptr[:m + 1].copy(), mid=be.mid[:m].copy(),
-                col=be.col[:nz].copy(), vs=be.vs[:nz].copy(), sq=be.sq[:m].copy(),
-                b=be.b[:m].copy(), xy=be.pos2[be.rows[:m]].copy(), l0=P.l0,
-                blocks=be._blocks.copy(), rows=be.rows[:m].copy(), cuts=be._cuts.copy())
+    s = scaled_system(scene, steps, be)
+    s.update(blocks=be._blocks.copy(), cuts=be._cuts.copy())
+    return s
 
 
 @pytest.fixture(scope="module")

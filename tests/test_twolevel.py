@@ -17,28 +17,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mps.fast import NumbaBackend, _pcg_sgs
+from mps.fast import _pcg_sgs
 from mps.scenes.tank import hydrostatic_tank
 from mps.scenes.weir import weir_surge
-from mps.step import Constants, State
 from mps.twolevel import TwoLevelWork, solve_twolevel
+
+from helpers import scaled_system
 
 TOL = 1e-8
 
 
 def _system(scene, steps):
     """Step ``scene`` with NumbaBackend and return the last step's scaled system."""
-    P = scene.params
-    be = NumbaBackend(scene, P, Constants.of(P))
-    st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
-               scene.kind.astype(np.int8).copy())
-    for _ in range(steps):
-        st, info = be.step(st, P.dt)
-    m = info.n_inner
-    nz = be.ptr[m]
-    return dict(m=m, ptr=be.ptr[:m + 1].copy(), mid=be.mid[:m].copy(),
-                col=be.col[:nz].copy(), vs=be.vs[:nz].copy(), sq=be.sq[:m].copy(),
-                b=be.b[:m].copy(), xy=be.pos2[be.rows[:m]].copy(), l0=P.l0)
+    return scaled_system(scene, steps)
 
 
 def _dense(s):
