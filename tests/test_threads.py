@@ -310,3 +310,22 @@ def test_more_threads_than_numba_has_is_a_clear_error(tmp_path):
                        timeout=300)
     assert p.returncode != 0
     assert "threads=2 is more than numba's 1 (NUMBA_NUM_THREADS)" in p.stderr
+
+
+def test_a_threaded_run_is_bitwise_reproducible():
+    """Fixed block cuts (from the positions) and a fixed summation order per thread
+    count: two runs on 2 threads give the same bits (float64 states, 300 steps of the
+    weir surge with ~1,000-row systems), whatever the threads' timing."""
+    scene = weir_surge(l0=0.02)
+    P = scene.params
+    states = []
+    for _ in range(2):
+        be = NumbaBackend(scene, P, Constants.of(P), threads=2)
+        st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n),
+                   scene.kind.astype(np.int8).copy())
+        for _ in range(300):
+            st, _ = be.step(st, P.dt)
+        states.append(st)
+    a, b = states
+    for key in ("pos", "vel", "p", "kind"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
