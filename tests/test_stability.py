@@ -21,12 +21,13 @@ def test_nan_injected_into_one_velocity_is_named(backend):
     assert e.value.reason == "nan" and e.value.particle == 17 and e.value.step == 0
 
 
-@pytest.mark.parametrize("backend", ["numpy", "numba"])
-def test_two_particles_at_one_point_stop_the_run_with_a_name(backend):
+@pytest.mark.parametrize("backend,threads", [("numpy", 1), ("numba", 1), ("numba", 2)])
+def test_two_particles_at_one_point_stop_the_run_with_a_name(backend, threads):
     """A given state with two fluid particles at the same point: the weight w(0) is
     infinite, so the first step makes them NaN.  Both paths must stop after that step
     naming the particle and where it was (its finite position at the start of the step),
-    not fail inside the neighbour search or the solver."""
+    not fail inside the neighbour search or the solver (on threads too: the block cuts
+    and the separator search must take a NaN position)."""
     scene = dam_break(l0=0.05)
     st = State(scene.pos.copy(), scene.vel.copy(), np.zeros(scene.n), scene.kind.copy())
     fluid = np.flatnonzero(scene.kind == 0)
@@ -35,7 +36,7 @@ def test_two_particles_at_one_point_stop_the_run_with_a_name(backend):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # numpy's own: division by zero
         with pytest.raises(SimulationUnstable, match="became NaN or infinite") as e:
-            run(scene, 0.1, backend=backend, state=st)
+            run(scene, 0.1, backend=backend, state=st, threads=threads)
     err = e.value
     assert err.reason == "nan" and err.step == 1 and err.particle in (a, b)
     x, y = st.pos[err.particle]
