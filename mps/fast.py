@@ -603,57 +603,6 @@ def _density_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand, radius, re_n, n
 
 
 @njit(cache=True, error_model="numpy")
-def _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks):
-    """The numbering of `mps.threaded.assemble`, for a solve on K = len(cuts) + 1 threads.
-
-    Group c of an inner particle: the number of ``cuts`` at or left of its x.  A particle
-    of group c > 0 with an inner neighbour of a lower group goes to the separator (group
-    K).  Then no two rows of different blocks 0..K-1 are coupled (a pair of blocks c' < c
-    coupled would put the row of c in the separator), so their triangular sweeps are
-    independent, and the separator, numbered last, closes each sweep: a forward sweep
-    does the blocks at once and then the separator, a backward sweep the reverse.
-    Writes ``local`` (-1 off the system), ``rows`` and ``blocks``; returns m."""
-    n = bc.shape[0]
-    K = cuts.shape[0] + 1
-    count = np.zeros(K + 1, np.int64)
-    for i in range(n):
-        if bc[i] != INNER:
-            local[i] = -1
-            continue
-        xi = pos[i, 0]
-        g = 0
-        while g < K - 1 and xi >= cuts[g]:
-            g += 1
-        local[i] = g
-    for i in range(n):
-        g = local[i]
-        if g > 0 and pos[i, 0] < cuts[g - 1] + re_lap:
-            for q in range(off[i], off[i + 1]):
-                j = nbr[q]
-                gj = local[j]
-                if bc[j] == INNER and gj < g and gj != K:
-                    g = K
-                    break
-            local[i] = g
-        if g >= 0:
-            count[g] += 1
-    blocks[0] = 0
-    for g in range(K + 1):
-        blocks[g + 1] = blocks[g] + count[g]
-    m = blocks[K + 1]
-    for g in range(K + 1):
-        count[g] = blocks[g]
-    for i in range(n):
-        g = local[i]
-        if g >= 0:
-            k = count[g]
-            count[g] += 1
-            local[i] = k
-            rows[k] = i
-    return m
-
-
-@njit(cache=True, error_model="numpy")
 def _assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
               x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv):
     """Stages 7-8: rows of Eq. (8) for inner particles (local numbering in index order),

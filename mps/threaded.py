@@ -13,7 +13,7 @@ Every row kernel here (`candidates`, `visc_predict`, `collision`, `neighbours_de
 `finish`) computes each row exactly as its serial twin, through the same row-range
 function of `mps.fast`, so its results do not depend on the thread count: the tests hold
 them bitwise equal.  The pressure system is different only in its numbering: `x_cuts`
-splits the rows along x into blocks of equal work, `mps.fast._block_order` numbers each
+splits the rows along x into blocks of equal work, `_block_order` numbers each
 block's rows together and the rows coupled to a lower block (a thin separator) last, and
 `assemble` builds the matrix one block per thread.  Then no two blocks are coupled, both
 triangular sweeps of each CG iteration run one block per thread (`pcg_two_level`, called
@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit, prange
 
 from .fast import (_visc_rows, _collision_rows, _density_rows, _lower_rows, _upper_rows,
-                   _rhs_norm, _block_order, _assemble_rows, _connect, _root_rows,
+                   _rhs_norm, _assemble_rows, _connect, _root_rows,
                    _scale_rows, _finish_prepare, _finish_rows, _outflow, _cell_grid, _rooms,
                    _test_rows, _merge_rows)
 from .twolevel import _coarse_solve
@@ -156,7 +156,7 @@ def neighbours_density(bounds, pos, vel, kind, awake, coff, cand, radius, re_n, 
 @njit(cache=True, error_model="numpy")
 def x_cuts(bc, pos, off, xmin, xmax, hist, cuts):
     """Cuts in x that split the inner rows into ``len(cuts) + 1`` groups of about equal
-    work (1 + neighbour count of a row), for `mps.fast._block_order`: the quantiles of a
+    work (1 + neighbour count of a row), for `_block_order`: the quantiles of a
     histogram of the rows' x in ``len(hist)`` bins over [xmin, xmax]."""
     nb = hist.shape[0]
     h = (xmax - xmin) / nb
@@ -265,7 +265,7 @@ def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzpt
                   lzval, first, eoff, ev, yh, rh, p, q, t, u, ec, ec0, ecp, parts):
     """`mps.twolevel._pcg_eis_two_level` (the same CG, preconditioner, warm start and
     stopping test) on K threads, for rows numbered in K blocks and a separator by
-    `mps.fast._block_order` (``blocks``, length K + 2).
+    `_block_order` (``blocks``, length K + 2).
 
     The control flow (warm start, restarts, the stopping test confirmed on a fresh
     residual) is the serial solver's line for line; the row loops are split by block.
@@ -392,12 +392,63 @@ def pcg_two_level(blocks, m, mc, ptr, mid, col, vs, sq, b, x, tol, maxiter, lzpt
     return it, res, ok
 
 
+@njit(cache=True, error_model="numpy")
+def _block_order(bc, off, nbr, pos, cuts, re_lap, local, rows, blocks):
+    """The numbering of `assemble`, for a solve on K = len(cuts) + 1 threads.
+
+    Group c of an inner particle: the number of ``cuts`` at or left of its x.  A particle
+    of group c > 0 with an inner neighbour of a lower group goes to the separator (group
+    K).  Then no two rows of different blocks 0..K-1 are coupled (a pair of blocks c' < c
+    coupled would put the row of c in the separator), so their triangular sweeps are
+    independent, and the separator, numbered last, closes each sweep: a forward sweep
+    does the blocks at once and then the separator, a backward sweep the reverse.
+    Writes ``local`` (-1 off the system), ``rows`` and ``blocks``; returns m."""
+    n = bc.shape[0]
+    K = cuts.shape[0] + 1
+    count = np.zeros(K + 1, np.int64)
+    for i in range(n):
+        if bc[i] != INNER:
+            local[i] = -1
+            continue
+        xi = pos[i, 0]
+        g = 0
+        while g < K - 1 and xi >= cuts[g]:
+            g += 1
+        local[i] = g
+    for i in range(n):
+        g = local[i]
+        if g > 0 and pos[i, 0] < cuts[g - 1] + re_lap:
+            for q in range(off[i], off[i + 1]):
+                j = nbr[q]
+                gj = local[j]
+                if bc[j] == INNER and gj < g and gj != K:
+                    g = K
+                    break
+            local[i] = g
+        if g >= 0:
+            count[g] += 1
+    blocks[0] = 0
+    for g in range(K + 1):
+        blocks[g + 1] = blocks[g] + count[g]
+    m = blocks[K + 1]
+    for g in range(K + 1):
+        count[g] = blocks[g]
+    for i in range(n):
+        g = local[i]
+        if g >= 0:
+            k = count[g]
+            count[g] += 1
+            local[i] = k
+            rows[k] = i
+    return m
+
+
 @njit(parallel=True, cache=True, error_model="numpy")
 def assemble(bc, kind, off, nbr, inv, conn, queue, re_lap, a_coef, diag_add, b_all, warm,
              x1, x2, p_state, local, rows, ptr, mid, col, vs, sq, dh, b, x, tj, tv, pos, cuts,
              blocks, bounds):
     """`mps.fast._assemble` (stages 7-8) for rows numbered in blocks along x with a
-    separator (`mps.fast._block_order`, from ``cuts``; ``blocks`` gets the bounds), on
+    separator (`_block_order`, from ``cuts``; ``blocks`` gets the bounds), on
     one thread per block.
 
     Part c (block c; the last part also takes the separator) writes its entries from the

@@ -469,7 +469,7 @@ def solve_twolevel(m, ptr, mid, col, vs, sq, b, x, xy, l0, tol, maxiter, work, c
     (positions of the m rows' particles, m x 2, for the aggregates: in NumbaBackend.step
     ``self.pos2[self.rows[:m]]``), ``l0``, ``work`` (a `TwoLevelWork`), ``cells`` (side
     of an aggregate's cell, in l0) and ``min_rows`` (smaller systems go to `_pcg_sgs`,
-    which is faster there), ``blocks`` (the row blocks of `mps.fast._block_order`, for a
+    which is faster there), ``blocks`` (the row blocks of `mps.threaded._block_order`, for a
     solve on one thread per block; None: serial).
 
     Stops on the original system's residual |b - A x| <= tol |b|, as `_pcg_sgs`.

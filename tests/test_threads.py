@@ -194,13 +194,14 @@ def test_solve_on_blocks_matches_the_dense_solve(blocked):
 
 def test_a_run_on_two_threads_follows_the_serial_run():
     """Threads change only the order of the pressure unknowns (Gauss-Seidel in another
-    order) and of some sums, so each step's solution is within cond(A) tol (~1e-5
-    relative here) of the exact one either way.  Over 100 steps of the weir surge the two
-    runs must then stay within 1e-6 l0 and 1e-4 rho g H of each other (measured: 3e-10 l0
-    and 2e-8 rho g H at l0 = 0.04 m); an error in the blocked solve (a coupling between
-    blocks dropped) moves P by percents.  Checked over a short run, since the flow is
-    chaotic in the long run."""
-    scene = weir_surge(l0=0.02)           # systems of ~2000 rows: the two-level solver
+    order) and of some sums; each step's solve meets the same relative residual
+    cg_tol = 1e-8 either way.  Over 100 steps from rest (before the particle-level chaos
+    of MPS sets in, which amplifies any rounding difference later) the two runs must stay
+    within 100 cg_tol of each other, in units of rho g H for P and of l0 for positions.
+    Measured at l0 = 0.02 m: 3.1e-9 rho g H and 2.9e-11 l0.  Dropping the separator (a
+    coupling between blocks ignored) fails it (checked)."""
+    H = 0.2                               # the weir's height: the pond's depth
+    scene = weir_surge(l0=0.02, weir_height=H)   # ~2000 rows: the two-level solver
     P = scene.params
     runs = []
     for threads in (1, 2):
@@ -215,9 +216,10 @@ def test_a_run_on_two_threads_follows_the_serial_run():
     a, b = runs
     fluid = a.kind == 0
     assert np.array_equal(a.kind, b.kind)
-    assert np.abs(a.pos[fluid] - b.pos[fluid]).max() < 1e-6 * P.l0
-    p_scale = P.rho * abs(P.g) * 0.2
-    assert np.abs(a.p - b.p).max() < 1e-4 * p_scale
+    bound = 100 * P.cg_tol
+    assert np.abs(a.pos[fluid] - b.pos[fluid]).max() < bound * P.l0
+    p_scale = P.rho * abs(P.g) * H
+    assert np.abs(a.p - b.p).max() < bound * p_scale
 
 
 def test_threaded_assembly_is_the_serial_matrix_renumbered():
