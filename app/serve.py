@@ -6,9 +6,10 @@ It fetches the local icon font if it is missing (`app.setup_assets`), then runs
 
 with ``JUPYTER_PATH`` pointing at ``app/voila/share`` (where the ``mps`` template lives) so
 that the page makes no request outside this server, and ``NUMBA_NUM_THREADS`` = 1 per
-kernel unless set (each browser tab gets its own kernel; on a shared server one thread
-each is fastest overall; a lecturer alone on a multi-core laptop may use --threads 0,
-numba's default of all cores).
+kernel unless set (each browser tab gets its own kernel, and one thread pool each).  The
+dashboard's runs are serial whatever this says: on the class scene 2 threads measured no
+gain (bench F of 2026-12-15: best of 3, 1.26 s against 1.22 s serial), so ``--threads``
+only sizes numba's pool (0: numba's default of every core).
 
     python -m app.serve                       # opens http://localhost:8866 in a browser
     python -m app.serve --port 9000 --no-browser
@@ -72,14 +73,19 @@ def main(argv=None):
                     help="address to listen on (0.0.0.0: reachable from other machines)")
     ap.add_argument("--no-browser", action="store_true", help="do not open a browser")
     ap.add_argument("--threads", type=int, default=1,
-                    help="NUMBA_NUM_THREADS per kernel (0: numba's default); ignored if "
-                         "NUMBA_NUM_THREADS is already set")
+                    help="NUMBA_NUM_THREADS per kernel, the size of numba's thread pool (0: "
+                         "numba's default); ignored if NUMBA_NUM_THREADS is already set. "
+                         "The dashboard's runs are serial either way")
     ap.add_argument("--cull-idle", type=int, default=600, metavar="SECONDS",
                     help="shut down the kernel of a tab that went away after this long "
                          "(default 600)")
     ap.add_argument("--print", action="store_true",
                     help="print the voila command and environment instead of running it")
     args = ap.parse_args(argv)
+    if args.threads < 0:
+        ap.error(f"--threads={args.threads} must be 0 (numba's default) or a positive count")
+    if args.cull_idle < 1:
+        ap.error(f"--cull-idle={args.cull_idle} must be at least 1 second")
     if not setup_assets.assets_ready():
         try:
             setup_assets.install()
@@ -88,8 +94,6 @@ def main(argv=None):
                   "Run `python -m app.setup_assets` once while npm can reach its registry.",
                   file=sys.stderr)
             return 1
-    if args.cull_idle < 1:
-        ap.error(f"--cull-idle={args.cull_idle} must be at least 1 second")
     cmd = voila_command(args.port, args.ip, args.no_browser, extra, args.cull_idle)
     env = voila_env(args.threads)
     if args.print:

@@ -309,6 +309,12 @@ def test_serve_runs_voila_with_the_offline_template():
     assert env["JUPYTER_PATH"].endswith("/elsewhere") and env["NUMBA_NUM_THREADS"] == "1"
 
 
+def test_serve_rejects_a_negative_thread_count(capsys):
+    with pytest.raises(SystemExit):
+        serve.main(["--threads", "-2", "--print"])
+    assert "--threads=-2 must be 0" in capsys.readouterr().err
+
+
 def test_notebook_only_calls_the_builder():
     import nbformat
     nb = nbformat.read(ROOT / "app" / "dashboard.ipynb", as_version=4)
