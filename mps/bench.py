@@ -36,6 +36,12 @@ compile is excluded from both and reported separately (the first run of a proces
 Peak memory is measured in a separate short run with `tracemalloc` (numpy allocations,
 including the recorded result; numba's own work arrays are allocated outside Python's
 allocator and are not counted) so that tracing does not disturb the timings.
+
+Each run also records what the rest of the machine did meanwhile (Linux, `/proc/stat`):
+``others_cpus``, the CPUs busy with anything but this process (the machine's busy time
+minus the process's own CPU time, over the run's wall time), and ``steal_cpus``, the time
+the hypervisor gave this guest's CPUs to someone else.  A slow run beside a busy machine
+is then told apart from a slow engine.
 """
 from __future__ import annotations
 
@@ -145,6 +151,36 @@ def _warm(backend):
 
 # ----------------------------------------------------------------------------------------
 # one record per run
+def _cpu_sample():
+    """(machine busy CPU-seconds, steal CPU-seconds, this process's CPU-seconds, wall
+    seconds) now, from the aggregate line of ``/proc/stat``; None where there is none."""
+    try:
+        with open("/proc/stat", encoding="ascii") as fh:
+            f = fh.readline().split()
+    except OSError:
+        return None
+    if not f or f[0] != "cpu" or len(f) < 9:
+        return None
+    hz = os.sysconf("SC_CLK_TCK")
+    user, nice, system, idle, iowait, irq, softirq, steal = (int(v) for v in f[1:9])
+    own = os.times()
+    return ((user + nice + system + irq + softirq) / hz, steal / hz,
+            own.user + own.system, time.perf_counter())
+
+
+def machine_load(before, after):
+    """Mean CPUs busy with other work, and stolen by the hypervisor, between two
+    `_cpu_sample` results: dict(others_cpus=, steal_cpus=), or Nones without samples.
+    The process's own CPU time (all its threads; not its children's) is taken out of the
+    machine's busy time; jiffy rounding can make a quiet machine read slightly below 0,
+    which is clipped."""
+    if before is None or after is None or after[3] <= before[3]:
+        return dict(others_cpus=None, steal_cpus=None)
+    wall = after[3] - before[3]
+    others = ((after[0] - before[0]) - (after[2] - before[2])) / wall
+    return dict(others_cpus=max(others, 0.0), steal_cpus=(after[1] - before[1]) / wall)
+
+
 def _record(case, variant, backend, scene, res, engine, extra_errors, t_end):
     m = res.meta
     engine_s, engine_cpu = engine
@@ -288,8 +324,11 @@ def run_grid(mode="quick", backends=("numba", "numpy"), threads=1):
     runs = []
 
     def add(case, variant, backend, scene, t_end, errors_fn, **kw):
+        before = _cpu_sample()
         res, eng = _run(scene, t_end, backend, **kw)
+        load = machine_load(before, _cpu_sample())
         rec = _record(case, variant, backend, scene, res, eng, errors_fn(res), t_end)
+        rec.update(load)
         runs.append(rec)
         _log(f"  {case:8s} {variant:22s} {backend:8s} l0={scene.l0:<8.4g} N={rec['n_particles']:6d}"
              f" {rec['ms_per_step']:8.3f} ms/step  cg {rec['cg_iterations_per_step']:5.1f}"
@@ -614,13 +653,17 @@ def markdown(report):
              "wall = whole run (gauges, checks); engine = inside the backend's step; engine CPU "
              "= the same as CPU time of the process, all its threads (robust to other "
              "processes' load; with 2 numba threads it can exceed the engine's wall time). "
-             "Peak MB: tracemalloc on a short separate run (numpy allocations only).", "",
+             "Peak MB: tracemalloc on a short separate run (numpy allocations only). "
+             "Others / steal: mean CPUs busy with other processes during the run, and "
+             "taken by the hypervisor (/proc/stat; - where unknown).", "",
              "| case | variant | backend | l0 [m] | N | cg_tol | steps | wall [s] | ms/step "
              "(wall) | ms/step (engine) | ms/step (engine CPU) | particle-steps/s | CG it/step "
-             "| peak MB | errors |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| peak MB | others / steal [CPUs] | errors |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in runs:
         pk = f"{r['peak_mb']:.1f}" if r["peak_mb"] is not None else "-"
+        ld = ("-" if r.get("others_cpus") is None else
+              f"{r['others_cpus']:.2f} / {r['steal_cpus']:.2f}")
         st = "" if r["status"] == "ok" else f" **{r['status']}**"
         lines.append(
             f"| {r['case']} | {r['variant']} | {r['backend']} | {r['l0']:.4g} | "
@@ -628,7 +671,7 @@ def markdown(report):
             f"{r['ms_per_step']:.3f} | {r['engine_ms_per_step']:.3f} | "
             f"{r.get('engine_cpu_ms_per_step', float('nan')):.3f} | "
             f"{r['particle_steps_per_s']:.3g} | {r['cg_iterations_per_step']:.1f} | {pk} | "
-            f"{_fmt_errors(r['errors'])}{st} |")
+            f"{ld} | {_fmt_errors(r['errors'])}{st} |")
     lines += ["", "## Speed ratios (same run, side by side)", "",
               "| case | variant | l0 | N | slower path | ratio (engine CPU) | ratio (engine) | "
               "ratio (wall) |", "|---|---|---|---|---|---|---|---|"]

@@ -16,7 +16,8 @@ import sys
 import numpy as np
 import pytest
 
-from mps.bench import pareto, fit_exponent, primary_error, targets
+from mps.bench import (pareto, fit_exponent, primary_error, targets, machine_load,
+                        _cpu_sample)
 
 
 def test_pareto_front_keeps_only_undominated_points():
@@ -61,6 +62,32 @@ def test_repeated_target_runs_report_the_best_and_list_every_run():
     assert t["particle-steps/s at >= 3000 particles >= 1.5e6 (wall, same run)"] == \
         pytest.approx(3721 * 3000 / 9.5)
     assert t["class scene 3 s wall <= 1.5 s"] == 1.3
+
+
+def test_machine_load_takes_the_own_process_out():
+    # (machine busy, steal, own CPU, wall) in seconds: over 2 s the machine was busy for
+    # 3 CPU-seconds, 1 of them this process's: 1 CPU of other work on average
+    load = machine_load((100.0, 5.0, 10.0, 50.0), (103.0, 5.5, 11.0, 52.0))
+    assert load == dict(others_cpus=1.0, steal_cpus=0.25)
+    assert machine_load(None, (1.0, 0.0, 0.0, 1.0)) == dict(others_cpus=None, steal_cpus=None)
+    # jiffy rounding on a quiet machine: clipped at 0, never negative
+    assert machine_load((10.0, 0.0, 1.0, 0.0), (10.0, 0.0, 1.01, 1.0))["others_cpus"] == 0.0
+
+
+def test_machine_load_sees_another_process_burning_cpu():
+    # a child burns 0.6 CPU-seconds of its own while this process waits: at least
+    # 0.6 CPU-seconds of other work (less 0.1 s for the 10 ms jiffies and the child's
+    # start) must show, however busy the rest of the machine is
+    if not os.path.exists("/proc/stat"):
+        assert _cpu_sample() is None        # not Linux: the table says "-"
+        return
+    burn = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.6: pass"
+    before = _cpu_sample()
+    subprocess.run([sys.executable, "-c", burn], check=True, timeout=60)
+    after = _cpu_sample()
+    load = machine_load(before, after)
+    assert load["others_cpus"] * (after[3] - before[3]) >= 0.5, load
+    assert load["steal_cpus"] >= 0.0
 
 
 def test_bench_rejects_contradictory_flags(tmp_path):
@@ -108,6 +135,10 @@ def test_quick_bench_writes_table_json_and_plots(tmp_path):
     inter = report["interleaved"]
     assert inter and all(math.isfinite(x["ratio"]) and x["ratio"] > 0 for x in inter)
     assert "## numpy against numba, interleaved step by step" in md
+    # the rest of the machine's load beside each run (Linux)
+    if os.path.exists("/proc/stat"):
+        assert all(r["others_cpus"] >= 0.0 and r["steal_cpus"] >= 0.0 for r in runs)
+        assert "| others / steal [CPUs] |" in md
     for v in report["scaling"].values():
         assert math.isfinite(v["exponent"])
     for name in ("work_precision.png", "scaling.png"):
