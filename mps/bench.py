@@ -30,6 +30,10 @@ two interleaved step by step on the class scene (`interleaved`).  Every run is s
 except the target runs repeated on ``--threads K`` threads (default 2 where the machine
 has 2 CPUs or more; 1: none), which are marked so.
 
+With ``--full`` the scaling ladder runs three rounds and its exponent takes each size's
+fastest run, as the targets take the best of three repeated runs: this VM's speed drifts
+by up to 1.7x between phases, and noise only ever adds time.
+
 Timing: ``wall`` is the whole `mps.simulate.run` (gauges and checks included);
 ``engine`` is the time spent inside the backend's ``step`` only.  The one-time numba
 compile is excluded from both and reported separately (the first run of a process).
@@ -302,7 +306,7 @@ GRIDS = {
         weir_switch_l0=0.04, weir_numpy=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=300, textbook_db=(0.025, 0.0125, 0.01),
         textbook_steps=5, scaling_weir=(0.04, 0.03, 0.02, 0.015, 0.01), tol_ladder_l0=0.04,
-        targets=True, target_repeats=3, interleaved_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
+        scaling_repeats=3, targets=True, target_repeats=3, interleaved_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
         interleaved_steps=300),
 }
 TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)
@@ -411,13 +415,18 @@ def run_grid(mode="quick", backends=("numba", "numpy"), threads=1):
         rec = add("speed", "dam break textbook", "textbook", sc,
                   G["textbook_steps"] * sc.params.dt, lambda r: {}, snapshot_interval=1.0)
         rec["peak_mb"] = _peak_memory_mb(sc, "textbook", steps=2)
-    for l0 in G["scaling_weir"]:
-        for b in backends:
-            sc = weir_surge(l0=l0)
-            steps = 100 if b == "numba" else 20
-            rec = add("scaling", "weir full scene", b, sc, steps * sc.params.dt, lambda r: {},
-                      snapshot_interval=1.0)
-            rec["peak_mb"] = _peak_memory_mb(sc, b, steps=5)
+    # the ladder in rounds (the VM's speed drifts by up to 1.7x between phases; one run
+    # per size made the exponent a draw): the exponent takes each size's fastest run
+    sreps = G.get("scaling_repeats", 1)
+    for k in range(sreps):
+        for l0 in G["scaling_weir"]:
+            for b in backends:
+                sc = weir_surge(l0=l0)
+                steps = 100 if b == "numba" else 20
+                rec = add("scaling", "weir full scene" + (f" #{k + 1}" if sreps > 1 else ""),
+                          b, sc, steps * sc.params.dt, lambda r: {}, snapshot_interval=1.0)
+                if k == 0:
+                    rec["peak_mb"] = _peak_memory_mb(sc, b, steps=5)
     if G["targets"] and fast == "numba":
         # each target run repeated (the VM's speed drifts between runs): the targets take
         # the best, and every run is in the table
@@ -539,14 +548,28 @@ def fit_exponent(n, t):
     return float(np.polyfit(np.log(n), np.log(t), 1)[0])
 
 
+def _cpu_ms(r):
+    return r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"])
+
+
+def fastest_per_size(rs):
+    """One run per particle count, the fastest (engine CPU per step) of its repeats, in
+    order of size: the machine's noise only ever adds time."""
+    best = {}
+    for r in rs:
+        n = r["n_particles"]
+        if n not in best or _cpu_ms(r) < _cpu_ms(best[n]):
+            best[n] = r
+    return [best[n] for n in sorted(best)]
+
+
 def scaling(runs):
     out = {}
     for case in ("speed", "scaling"):
         for b in ("numba", "numpy", "textbook"):
-            rs = sorted([r for r in runs if r["case"] == case and r["backend"] == b],
-                        key=lambda r: r["n_particles"])
+            rs = fastest_per_size([r for r in runs if r["case"] == case and r["backend"] == b])
             if len(rs) >= 2:
-                ms = [r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"]) for r in rs]
+                ms = [_cpu_ms(r) for r in rs]
                 # walls and dummies grow like 1/l0, the water like 1/l0^2: the exponent
                 # against the fluid count says how the work grows per particle of water
                 out[f"{case}/{b}"] = dict(
@@ -603,15 +626,16 @@ def targets(runs, scal, inter=()):
         t["numpy/numba interleaved step by step (class scene), max over sizes, <= 8"] = \
             max(x["ratio"] for x in inter)
     s = [r for r in runs if r["case"] == "scaling" and r["backend"] == "numba"]
-    s = [r for r in s if 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9]
+    s = fastest_per_size([r for r in s if 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9])
     if len(s) >= 2:
+        reps = max(sum(1 for x in runs if x["case"] == "scaling" and x["backend"] == "numba"
+                       and x["n_particles"] == r["n_particles"]) for r in s)
+        each = f", fastest of {reps} per size" if reps > 1 else ""
         t[f"time/step exponent l0 {max(r['l0'] for r in s):g}->{min(r['l0'] for r in s):g} "
-          f"<= 1.2"] = fit_exponent([r["n_particles"] for r in s],
-                                     [r.get("engine_cpu_ms_per_step",
-                                            r["engine_ms_per_step"]) for r in s])
+          f"<= 1.2{each}"] = fit_exponent([r["n_particles"] for r in s],
+                                          [_cpu_ms(r) for r in s])
         t["time/step exponent against the fluid count, same runs"] = fit_exponent(
-            [r["n_fluid"] for r in s],
-            [r.get("engine_cpu_ms_per_step", r["engine_ms_per_step"]) for r in s])
+            [r["n_fluid"] for r in s], [_cpu_ms(r) for r in s])
     rat = [x for x in ratios(runs) if x["slow"] == "numpy"]
     if rat:
         t["numpy/numba engine CPU time per step, separate runs, max over sizes, <= 8"] = \

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from mps.bench import (pareto, fit_exponent, primary_error, targets, machine_load,
-                        _cpu_sample)
+                        _cpu_sample, scaling)
 
 
 def test_pareto_front_keeps_only_undominated_points():
@@ -33,6 +33,27 @@ def test_fitted_exponent_of_a_power_law():
     n = np.array([500, 1000, 2000, 4000])
     assert fit_exponent(n, 3e-3 * n ** 1.5) == pytest.approx(1.5, rel=1e-12)
     assert math.isnan(fit_exponent([1000], [1.0]))
+
+
+def test_scaling_exponent_takes_the_fastest_run_of_each_size():
+    # three rounds of a ladder with ms/step = 1e-3 N^1.25; one run per size slowed down
+    # by the machine (x1.7 at the largest size, x1.3 at the smallest): the exponent is
+    # the law's, as if the machine had been quiet
+    n = [1473, 2095, 3721, 5596, 10553]
+    fluid = [382, 700, 1535, 2800, 6137]
+    slow = {(0, 10553): 1.7, (2, 1473): 1.3, (1, 3721): 1.2}
+    runs = [dict(case="scaling", variant=f"weir full scene #{k + 1}", backend="numba",
+                 l0=l0, n_particles=m, n_fluid=f,
+                 engine_cpu_ms_per_step=1e-3 * m ** 1.25 * slow.get((k, m), 1.0),
+                 engine_ms_per_step=1.0, errors={})
+            for k in range(3) for m, f, l0 in zip(n, fluid, (0.04, 0.03, 0.02, 0.015, 0.01))]
+    assert scaling(runs)["scaling/numba"]["exponent"] == pytest.approx(1.25, rel=1e-12)
+    t = targets(runs, scaling(runs))
+    assert t["time/step exponent l0 0.04->0.01 <= 1.2, fastest of 3 per size"] == \
+        pytest.approx(1.25, rel=1e-12)
+    # every run counted instead: the slowed runs pull the exponent off
+    assert fit_exponent([r["n_particles"] for r in runs],
+                        [r["engine_cpu_ms_per_step"] for r in runs]) > 1.27
 
 
 def test_repeated_target_runs_report_the_best_and_list_every_run():
