@@ -8,8 +8,9 @@ with ``JUPYTER_PATH`` pointing at ``app/voila/share`` (where the ``mps`` templat
 that the page makes no request outside this server, and ``NUMBA_NUM_THREADS`` = 1 per
 kernel unless set (each browser tab gets its own kernel, and one thread pool each).  The
 dashboard's runs are serial whatever this says: on the class scene 2 threads measured no
-gain (bench F of 2026-12-15: best of 3, 1.26 s against 1.22 s serial), so ``--threads``
-only sizes numba's pool (0: numba's default of every core).
+gain (``python -m mps bench --full``, 2026-12-15: best of 3, 1.26 s against 1.22 s
+serial; 1.06 s against 1.05 s in a quieter phase), so ``--threads`` only sizes numba's
+pool (0: numba's default of every core).
 
     python -m app.serve                       # opens http://localhost:8866 in a browser
     python -m app.serve --port 9000 --no-browser

@@ -306,8 +306,8 @@ GRIDS = {
         weir_switch_l0=0.04, weir_numpy=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
         speed_db=(0.025, 0.0125, 0.01), speed_steps=300, textbook_db=(0.025, 0.0125, 0.01),
         textbook_steps=5, scaling_weir=(0.04, 0.03, 0.02, 0.015, 0.01), tol_ladder_l0=0.04,
-        scaling_repeats=3, targets=True, target_repeats=3, interleaved_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02),
-        interleaved_steps=300),
+        scaling_repeats=3, targets=True, target_repeats=3,
+        interleaved_l0=(0.08, 0.06, 0.05, 0.04, 0.03, 0.02), interleaved_steps=300),
 }
 TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)
 
@@ -625,11 +625,11 @@ def targets(runs, scal, inter=()):
     if inter:
         t["numpy/numba interleaved step by step (class scene), max over sizes, <= 8"] = \
             max(x["ratio"] for x in inter)
-    s = [r for r in runs if r["case"] == "scaling" and r["backend"] == "numba"]
-    s = fastest_per_size([r for r in s if 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9])
+    ladder = [r for r in runs if r["case"] == "scaling" and r["backend"] == "numba"
+              and 0.01 - 1e-9 <= r["l0"] <= 0.04 + 1e-9]
+    s = fastest_per_size(ladder)
     if len(s) >= 2:
-        reps = max(sum(1 for x in runs if x["case"] == "scaling" and x["backend"] == "numba"
-                       and x["n_particles"] == r["n_particles"]) for r in s)
+        reps = len(ladder) // len(s)
         each = f", fastest of {reps} per size" if reps > 1 else ""
         t[f"time/step exponent l0 {max(r['l0'] for r in s):g}->{min(r['l0'] for r in s):g} "
           f"<= 1.2{each}"] = fit_exponent([r["n_particles"] for r in s],
