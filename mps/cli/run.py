@@ -1,8 +1,9 @@
 """One scene command: check everything, run, write the set, say how it ended.
 
-Order: the flags on their own (ranges, lower bounds), the output folder (probed for
-writing), the scene (built: its own checks and the particle budget), the simulated time
-and the step budget, the views' own needs; only then the run.  SIGINT and SIGTERM stop
+Order: the flags on their own (ranges, lower bounds), the output folder (checked, not
+made: a file, a foreign folder), the scene (built: its own checks and the particle
+budget), the simulated time and the step budget, the views' own needs; then the output
+folder is made and probed for writing, and only then the run.  SIGINT and SIGTERM stop
 the run at the end of the current step (`mps.driver.simulate.run`'s ``cancel``) and what
 was recorded is written with ``status: "interrupted"``; a second signal aborts at once
 (the output folder keeps its old set).
@@ -77,15 +78,13 @@ def run_scene(entry, views, args) -> int:
     params = flags.check_params(flags.given(args, [f.name for f in fields(Params)]))
     options = flags.given(args, [o.name for o in entry.options])
     flags.check_run_flags(args)
-    try:
-        folder = OutputFolder(args.out)
-    except ValueError as e:
-        raise ValueError(f"--out: {e}") from None
+    folder = OutputFolder(args.out, open=False, flag="--out")     # checked, not made
     with folder, StopRequest(args.max_steps) as stop:
         scene = entry.build(options, params)
         t_end = args.t_end if args.t_end is not None else entry.t_end(options)
         steps = flags.check_times(t_end, scene.params, args.max_steps)
         views.check(scene, t_end, args)
+        folder.open()                           # every check passed: now make the folder
         backend = args.backend if args.backend != "auto" else (
             "numba" if numba_available() else "numpy")
         describe(scene, t_end, steps, backend)
