@@ -12,11 +12,15 @@ Folder: ``$MPS_CACHE_DIR`` or ``app/cache/`` (git-ignored).  Entries are written
 
 Nothing in the folder is trusted (a lecturer may copy, truncate or edit files):
 
-* every entry carries its key and its description in ``meta['cache_entry']``; a read
-  checks both against what was asked for, and checks that the arrays the dashboard draws
-  are there with consistent shapes and finite values (`check_entry`).  An entry that fails
-  (or cannot be read at all) is moved aside into ``rejected/`` with a line in the log
-  (`logging`, logger ``app.cache``), never served and never fatal: the run is computed again;
+* every entry carries its key, its description and a digest (`entry_digest`: SHA-256 of
+  every array's name, dtype, shape and bytes and of the metadata, the ensemble statistics
+  included) in ``meta['cache_entry']``; a read checks all three against what was asked
+  for and what the file holds, checks every array the dashboard draws (there, of the
+  right shape and dtype, finite, particle kinds among the known codes) and recomputes an
+  ensemble's statistics from its members (`check_entry`).  An entry that fails (or cannot be read at all) is moved aside into
+  ``rejected/`` with a line in the log (`logging`, logger ``app.cache``), never served and
+  never fatal: the run is computed again; so is an entry whose drawing fails
+  (`ResultCache.shown`);
 * ``rates.json`` (the measured speed behind the run-time estimate) keeps only finite rates
   in `RATE_RANGE`; a bad file or value is ignored and the file rewritten;
 * a lock whose holder is gone, or that is older than 3 x the run's own estimate, is broken.
@@ -51,8 +55,9 @@ log = logging.getLogger("app.cache")
 HERE = Path(__file__).resolve().parent
 DEFAULT_DIR = HERE / "cache"
 ENGINE_DIR = HERE.parent / "mps"
-#: 2: entries carry their key and description (older entries are not looked up)
-KEY_VERSION = 2
+#: 2: entries carry their key and description; 3: and their digest (older entries are not
+#: looked up)
+KEY_VERSION = 3
 #: seconds per particle-step a measured rate may have: the numba path runs ~1e-6 s on the
 #: development machine and the numpy path ~1e-5 s; three decades either side
 RATE_RANGE = (1e-9, 1e-2)
@@ -146,6 +151,11 @@ def check_entry(result: Result, key: str, description: dict | None = None) -> No
         raise BadEntry("its parameters are not the ones asked for")
     if meta.get("status") != "ok":
         raise BadEntry(f"its status is {meta.get('status')!r}, not 'ok'")
+    if not isinstance(tag.get("digest"), str):
+        raise BadEntry("it carries no digest of its arrays (not written by this cache)")
+    if tag["digest"] != entry_digest(result):
+        raise BadEntry("its arrays or statistics do not match its digest (edited or "
+                       "replaced)")
     parts = {"extra": result.extra, "snapshots": result.snapshots, "static": result.static}
     for part, names in REQUIRED.items():
         for name in names:
@@ -168,8 +178,55 @@ def check_entry(result: Result, key: str, description: dict | None = None) -> No
         raise BadEntry("the snapshots' t, pos and kind differ in length")
     if np.shape(snap["pos"])[1:2] != np.shape(result.static["group"])[:1]:
         raise BadEntry("the snapshots and the particle groups differ in particle count")
+    _check_snapshots(snap, result.static, n_frames)
     if "ensemble" in meta or (description or {}).get("ensemble") is not None:
         _check_ensemble(meta.get("ensemble"), ex, n_sec[0], n_t[0])
+
+
+def entry_digest(result: Result) -> str:
+    """SHA-256 over every array of ``result`` (part, name, dtype, shape, bytes, in name
+    order) and its metadata as JSON (sorted keys, ``cache_entry`` left out): what an entry
+    stores, so that a swapped, replaced or edited array or statistic is seen."""
+    h = hashlib.sha256()
+    meta = {k: v for k, v in (result.meta or {}).items() if k != "cache_entry"}
+    h.update(_canonical(json.loads(json.dumps(meta, default=_jsonable))).encode())
+    for part, arrays in (("series", result.series), ("snap", result.snapshots),
+                         ("static", result.static), ("extra", result.extra)):
+        for name in sorted(arrays):
+            a = np.ascontiguousarray(np.asarray(arrays[name]))
+            h.update(f"\0{part}/{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _check_snapshots(snap, static, n_frames: int) -> None:
+    """The frames the animation draws: t finite and increasing, pos (F, N, 2) finite
+    floats, kind (F, N) integers among the known codes, group (N,) integers."""
+    from mps.physics.kinds import KIND_NAMES
+    t, pos, kind = (np.asarray(snap[k]) for k in ("t", "pos", "kind"))
+    group = np.asarray(static["group"])
+    if t.dtype.kind not in "fiu" or t.ndim != 1 or not np.all(np.isfinite(t)) or \
+            np.any(np.diff(t) < 0):
+        raise BadEntry("the snapshot times are not finite increasing numbers")
+    if pos.dtype.kind != "f" or pos.ndim != 3 or pos.shape[2] != 2 or \
+            not np.all(np.isfinite(pos)):
+        raise BadEntry(f"the snapshot positions are not finite (frames, particles, 2) "
+                       f"numbers (dtype {pos.dtype}, shape {pos.shape})")
+    if kind.dtype.kind not in "iu" or kind.shape != pos.shape[:2]:
+        raise BadEntry(f"the particle kinds are not integers of shape {pos.shape[:2]}")
+    bad = np.setdiff1d(np.unique(kind), list(KIND_NAMES))
+    if bad.size:
+        raise BadEntry(f"the particle kinds hold {bad[:3].tolist()}, not a known kind "
+                       f"({sorted(KIND_NAMES)})")
+    if group.dtype.kind not in "iu" or group.ndim != 1:
+        raise BadEntry("the particle groups are not integers, one per particle")
+    for name in ("vel", "p"):
+        if name in snap:
+            a = np.asarray(snap[name])
+            if a.dtype.kind != "f" or a.shape[:2] != pos.shape[:2] or \
+                    not np.all(np.isfinite(a)):
+                raise BadEntry(f"the snapshot array {name} is not finite numbers of the "
+                               f"frames' shape")
 
 
 def _check_ensemble(ens, ex, n_sec: int, n_t: int) -> None:
@@ -178,9 +235,30 @@ def _check_ensemble(ens, ex, n_sec: int, n_t: int) -> None:
     if not isinstance(ens, dict) or not isinstance(ens.get("members"), list) or \
             ens.get("count") != len(ens["members"]):
         raise BadEntry("its ensemble block is missing or does not list its members")
-    finished = sum(isinstance(m, dict) and m.get("status") == "ok" for m in ens["members"])
+    if not all(isinstance(m, dict) for m in ens["members"]):
+        raise BadEntry("its ensemble block lists a member that is not a record")
+    finished = sum(m.get("status") == "ok" for m in ens["members"])
     if ens.get("finished") != finished:
         raise BadEntry("its ensemble block miscounts its finished members")
+    from mps.ensemble.member import PEAK_KEYS
+    from mps.ensemble.stats import summarise
+    for m in ens["members"]:
+        if m.get("status") == "ok" and not all(
+                m.get(k) is None or (isinstance(m.get(k), (int, float)) and
+                                     not isinstance(m.get(k), bool) and math.isfinite(m[k]))
+                for k in PEAK_KEYS):
+            raise BadEntry(f"member {m.get('index')!r} finished with peaks that are not "
+                           f"finite numbers")
+    try:
+        again = summarise(ens["members"])
+    except Exception as e:
+        raise BadEntry(f"its members' statistics cannot be recomputed ({e})") from None
+    for k, d in again.items():
+        stored = ens.get(k)
+        if not isinstance(stored, dict) or any(not _same(stored.get(f), v)
+                                               for f, v in d.items()):
+            raise BadEntry(f"its {k} statistics are not those of its members "
+                           f"(stored {stored!r}, recomputed {d!r})")
     if finished:
         for name in ("ensemble_q", "ensemble_t"):
             if name not in ex:
@@ -191,6 +269,18 @@ def _check_ensemble(ens, ex, n_sec: int, n_t: int) -> None:
         if q.dtype.kind not in "fiu" or not np.all(np.isfinite(q)) or \
                 not np.all(np.isfinite(t)):
             raise BadEntry("ensemble_q or ensemble_t holds non-numbers")
+
+
+def _same(a, b) -> bool:
+    """Two JSON numbers (or Nones) equal to round-off (1e-12 relative)."""
+    if a is None or b is None:
+        return a is None and b is None
+    if isinstance(a, bool) or isinstance(b, bool) or \
+            not isinstance(a, (int, float)) or not isinstance(b, (int, float)):
+        return False
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return False
+    return abs(a - b) <= 1e-12 * max(1.0, abs(a), abs(b))
 
 
 def clean_rates(data) -> dict:
@@ -300,8 +390,22 @@ class ResultCache:
         if description is not None:
             _write_json(self.folder / f"{key}.json", description)
         tagged = replace(result, meta={**result.meta, "cache_entry": dict(
-            key=key, description=json.loads(_canonical(description)))})
+            key=key, description=json.loads(_canonical(description)),
+            digest=entry_digest(result))})
         return Path(tagged.save(self.path(key)))
+
+    def shown(self, result, draw):
+        """``draw()`` (a view of ``result``); if it raises, the cache entry ``result``
+        came from is moved aside (the next ask computes the run again) and the error
+        raised on.  A result that is not an entry of this cache is only drawn."""
+        try:
+            return draw()
+        except Exception as e:
+            tag = result.meta.get("cache_entry") if isinstance(result.meta, dict) else None
+            key = tag.get("key") if isinstance(tag, dict) else None
+            if isinstance(key, str) and self.path(key).exists():
+                self.reject(key, f"drawing it failed ({type(e).__name__}: {e})")
+            raise
 
     def entries(self):
         """Descriptions of the cached runs: list of (key, description dict or None)."""

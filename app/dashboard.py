@@ -729,7 +729,7 @@ class Dashboard:
             took = time.perf_counter() - t0
             self.progress.value = 1.0
             self.progress.bar_style = "success"
-            self._show_result(spec, result, how)
+            self.cache.shown(result, lambda: self._show_result(spec, result, how))
             where = {"cache": "from the cache", "shared": "computed by another session",
                      "computed": "computed"}[how]
             final = (f"done: {spec.label()} ({where}, {took:.1f} s)", "mps-status mps-done")
