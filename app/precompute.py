@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import sys
 import time
 from dataclasses import replace
@@ -37,6 +38,10 @@ def _slopes(args):
         lo, hi, step = args.slope_range
         if step <= 0:
             raise ValueError(f"--slope-range step={step:g} must be > 0")
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"--slope-range {lo:g} {hi:g} {step:g}: START {lo:g} must be "
+                             f"at most STOP {hi:g} (the range is START STOP STEP, in "
+                             f"[{SLOPE_MIN:g}, {SLOPE_MAX:g}] degrees)")
         n = int(round((hi - lo) / step))
         values = [lo + k * step for k in range(n + 1) if lo + k * step <= hi + 1e-9]
     else:
@@ -61,6 +66,22 @@ def grid(args):
     return [RunSpec(resolution=r, slope_deg=s, pond=p, dt=args.dt, t_end=args.t_end,
                     scheme=scheme, ensemble=runs_of(args, r)).check()
             for r, s, p in itertools.product(args.resolution, _slopes(args), ponds)]
+
+
+def check_args(args) -> list:
+    """Every flag of the command before any work (ValueError naming the flag): the grid's
+    specs, ``--workers``, ``--cache-dir`` (a folder or a name that can become one)."""
+    specs = grid(args)
+    if not specs:
+        raise ValueError("the grid is empty: give --slopes or a --slope-range with at "
+                         "least one slope")
+    if args.workers is not None:
+        from mps.ensemble.member import check_workers
+        check_workers(args.workers, "--workers")
+    if args.cache_dir is not None:
+        from mps.cli.checks import check_out_folder
+        check_out_folder(args.cache_dir, "--cache-dir")
+    return specs
 
 
 def main(argv=None) -> int:
@@ -89,10 +110,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dry-run", action="store_true", help="list the runs, compute nothing")
     args = ap.parse_args(argv)
     try:
-        specs = grid(args)
-        if args.workers is not None:
-            from mps.ensemble.member import check_workers
-            check_workers(args.workers, "--workers")
+        specs = check_args(args)
     except ValueError as e:
         ap.error(str(e))
     cache = ResultCache(args.cache_dir)

@@ -53,4 +53,6 @@ def add_parser(subparsers):
 def run_bench(args):
     """Run the benchmark of the parsed ``args`` (`benchmarks.bench.main`)."""
     from benchmarks.bench import main
+    from mps.cli.checks import check_bench
+    check_bench(args)
     return main(args)

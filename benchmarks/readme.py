@@ -345,6 +345,8 @@ def adopt(name: str, path: str, command: str, results: Path = RESULTS) -> Path:
 
 
 def main(args) -> int:
+    from mps.cli.checks import check_report
+    check_report(args, RENDERERS)
     if args.adopt:
         name, path = args.adopt
         if name not in RENDERERS:

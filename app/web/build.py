@@ -515,6 +515,8 @@ def add_build_args(p: argparse.ArgumentParser):
 
 
 def build_from_args(args) -> int:
+    from mps.cli.checks import check_web_build
+    check_web_build(args)
     slopes = QUICK_SLOPES if args.quick else (
         parse_slopes(args.slopes) if args.slopes else FULL_SLOPES)
     build(out=args.out, slopes=slopes, t_end=args.t_end, frame_interval=args.frame_interval,

@@ -26,25 +26,48 @@ EXIT_OK, EXIT_INPUT, EXIT_STOPPED, EXIT_WRITE = 0, 2, 3, 4
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
+#: an adaptive run is projected to t_end from its pace once it has made this many steps
+PROJECT_AFTER = 100
+
+
 class StopRequest:
-    """The run's ``cancel()``: True after SIGINT/SIGTERM, or once ``max_steps`` steps are
-    done (the driver asks once before every step)."""
+    """The run's ``cancel()``: True after SIGINT/SIGTERM, once ``max_steps`` steps are
+    done (the driver asks once before every step), or, for an adaptive run (`project`),
+    as soon as its pace so far projects past the budget: steps x t_end / t >
+    ``max_steps`` after `PROJECT_AFTER` steps (``projected`` says how many)."""
 
     def __init__(self, max_steps: int):
         self.max_steps = max_steps
         self.signal = None
         self.over_budget = False
         self.asked = 0
+        self.t_end = None
+        self.projected = None
         self._old = {}
 
     def __call__(self) -> bool:
         if self.signal is not None:
             return True
         self.asked += 1
-        if self.asked - 1 >= self.max_steps:
+        if self.asked - 1 >= self.max_steps or self.projected is not None:
             self.over_budget = True
             return True
         return False
+
+    def project(self, t_end: float):
+        """Watch the pace of an adaptive run to ``t_end`` (see the class docstring)."""
+        self.t_end = float(t_end)
+
+    def watch(self, progress=None):
+        """A progress callback that projects the run's steps, then calls ``progress``."""
+        def report(t, t_end, step, wall):
+            if self.t_end is not None and step >= PROJECT_AFTER and t > 0:
+                steps = step * self.t_end / t
+                if steps > self.max_steps:
+                    self.projected = int(min(steps, 1e18))
+            if progress is not None:
+                progress(t, t_end, step, wall)
+        return report
 
     def _handle(self, signum, frame):
         if self.signal is not None:
@@ -88,10 +111,13 @@ def run_scene(entry, views, args) -> int:
         backend = args.backend if args.backend != "auto" else (
             "numba" if numba_available() else "numpy")
         describe(scene, t_end, steps, backend)
+        if scene.params.adaptive_dt:
+            stop.project(t_end)
         status = EXIT_OK
         try:
             result = run(scene, t_end, backend=args.backend, threads=args.threads,
-                         progress=None if args.quiet else progress_printer(), cancel=stop)
+                         progress=stop.watch(None if args.quiet else progress_printer()),
+                         cancel=stop)
         except SimulationUnstable as e:
             newline_if_tty()
             print(f"error: {e}", file=sys.stderr)
@@ -105,6 +131,14 @@ def run_scene(entry, views, args) -> int:
                         f"{result.meta['steps']}")
                 result.meta.update(status="interrupted", message=text)
                 status = EXIT_SIGNAL[stop.signal]
+            elif stop.projected is not None and result.meta["steps"] < args.max_steps:
+                text = (f"stopped at t={result.meta['t_reached']:.4g} s of {t_end:g} s: at "
+                        f"the pace of its first {result.meta['steps']:,} adaptive steps the "
+                        f"run would need about {stop.projected:,} steps, over the budget of "
+                        f"{args.max_steps:,} steps (--max-steps); raise --courant or "
+                        f"--max-steps, or shorten --t-end")
+                result.meta.update(status="step-budget", message=text)
+                status = EXIT_STOPPED
             else:
                 text = (f"stopped at t={result.meta['t_reached']:.4f} s of {t_end:g} s: the "
                         f"adaptive step needed more than the budget of {args.max_steps:,} "

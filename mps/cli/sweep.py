@@ -137,6 +137,10 @@ def add_parser(subparsers):
                    help="full weir scene (default, the paper's fixed dt) or the class scene")
     p.add_argument("--no-plot", dest="plot", action="store_false", help="no convergence.png")
     p.add_argument("--out", required=True, help="output folder (rerun it to resume)")
+    from mps.cli.flags import MAX_STEPS
+    p.add_argument("--max-steps", type=int, default=MAX_STEPS, dest="max_steps",
+                   help=f"refuse a sweep whose finest member needs more steps "
+                        f"(default {MAX_STEPS:,})")
     p.set_defaults(func=run_sweep, handler=run_sweep)
     return p
 
@@ -144,18 +148,9 @@ def add_parser(subparsers):
 def run_sweep(args):
     """The ``sweep`` command: check everything, run what is missing, print the paths."""
     import os
-    from mps.sweep import sweep, check_l0s
-    check_ensemble_args(args)
-    check_l0s(args.l0)
-    if not 0 < args.t_end <= 1.0e4:
-        raise ValueError(f"--t-end {args.t_end}: must be in (0, 10000] s")
-    kw = {} if args.source is None else {"source": args.source}
-    if args.dt is not None:
-        if not 0 < args.dt <= 0.1:
-            raise ValueError(f"--dt {args.dt}: must be in (0, 0.1] s")
-        kw["dt"] = args.dt
-    if args.adaptive_dt:
-        kw["adaptive_dt"] = True
+    from mps.cli.checks import check_sweep
+    from mps.sweep import sweep
+    kw = check_sweep(args)
     table = sweep(args.l0, args.pond, args.ensemble, args.out, seed=args.seed,
                   jitter=args.jitter, t_end=args.t_end, workers=args.workers,
                   scheduler=scheduler_of(args), scene=args.scene, scene_kwargs=kw,

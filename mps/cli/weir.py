@@ -15,7 +15,10 @@ def add_arguments(p):
 
 
 def check(scene, t_end, args):
-    """``--ensemble`` and what it cannot combine with are refused before the run."""
+    """``--ensemble`` and what it cannot combine with are refused before the run; the
+    ensemble's values (and a scheduler that does not answer) even without it."""
+    from mps.cli.checks import check_ensemble_values
+    check_ensemble_values(args)
     if getattr(args, "ensemble", None) is not None:
         from mps.cli.sweep import check_ensemble_args
         check_ensemble_args(args)
