@@ -10,6 +10,7 @@ All quantities are SI: metres, seconds, kilograms, pascals.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields, asdict, replace
 
 TEXTBOOK = ("Koshizuka, Shibata, Murotani, Introduction to Particle Methods (Maruzen 2014), "
@@ -198,10 +199,11 @@ def _check(f, value):
         if not isinstance(value, bool):
             raise ValueError(f"{name}={value!r} must be True or False")
         return
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, float)):
         raise ValueError(f"{name}={value!r} must be a number in {_range_text(md)}")
-    if f.type in ("int", int) and int(value) != value:
-        raise ValueError(f"{name}={value!r} must be a whole number in {_range_text(md)}")
+    if f.type in ("int", int):
+        _check_whole(name, value, md)
+        return
     if not math.isfinite(value):
         raise ValueError(f"{name}={value!r} must be a finite number in {_range_text(md)}")
     lo, hi = md["lo"], md["hi"]
@@ -209,6 +211,19 @@ def _check(f, value):
            (hi is not None and (value > hi or (md["hi_open"] and value == hi))))
     if bad:
         raise ValueError(f"{name}={value!r} is out of range; {name} must be in "
+                         f"{_range_text(md)} ({md['doc']})")
+
+
+def _check_whole(name, value, md):
+    """An integer field: an int (not a float such as 2000.0), within its range; compared
+    as integers, so a huge one (10**400) is out of range rather than an OverflowError."""
+    if not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name}={value!r} must be a whole number (an int, not "
+                         f"{type(value).__name__}) in {_range_text(md)}")
+    lo, hi = md["lo"], md["hi"]
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        shown = value if abs(value) < 10**30 else f"a {len(str(abs(value)))}-digit number"
+        raise ValueError(f"{name}={shown} is out of range; {name} must be in "
                          f"{_range_text(md)} ({md['doc']})")
 
 

@@ -94,6 +94,7 @@ def run_scene(entry, views, args) -> int:
     """Check, run and write the scene ``entry`` (a `SceneEntry`) with its ``views``."""
     from mps.driver.simulate import run, numba_available
     from mps.errors import SimulationUnstable, Cancelled
+    from mps.output.fields import field_warnings
     from mps.output.result import OutputFolder, new_run_id
     from dataclasses import fields
     from mps.params import Params
@@ -156,6 +157,10 @@ def run_scene(entry, views, args) -> int:
                 f"t_end={t_end:g} s is not a whole number of steps of dt="
                 f"{scene.params.dt:g} s: the run ended at the next step, "
                 f"t={result.meta['t_reached']:.6g} s"]
+        empty = field_warnings(result)             # all zero or non-finite: say so
+        for w in empty:
+            print(f"warning: {w}", file=sys.stderr)
+        summary["warnings"] = list(summary["warnings"]) + empty
         try:
             summary.update(views.summary(result, scene, args))
         except Exception as e:                 # a summary must never lose the run

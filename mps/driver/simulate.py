@@ -16,8 +16,10 @@ import numpy as np
 
 from mps.errors import SimulationUnstable, PressureSolveError, Cancelled
 from mps.driver.gauges import default_gauges
+from mps.driver.inputs import check_run_inputs
 from mps.driver import loop_kernels
 from mps.params import check_positive
+from mps.output.fields import stored
 from mps.output.result import Result
 from mps.physics.kinds import FLUID, GHOST, KIND_NAMES
 from mps.physics.step import State, Constants, NumpyBackend
@@ -154,6 +156,7 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     ``NumpyBackend(solver="dense")`` or `mps.course.student.StudentBackend`, configured
     when it was made.
     """
+    check_run_inputs(scene, t_end, params)      # ValueError naming the argument
     params = scene.params if params is None else params
     if abs(params.l0 - scene.l0) > 1e-12 * scene.l0:
         raise ValueError(f"params.l0={params.l0:g} differs from the scene's l0={scene.l0:g}; "
@@ -193,8 +196,8 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     def snapshot(t):
         snaps["t"].append(t)
         snaps["pos"].append(state.pos.astype(np.float32))
-        snaps["vel"].append(state.vel.astype(np.float32))
-        snaps["p"].append(state.p.astype(np.float32))
+        snaps["vel"].append(stored(state.vel))         # float32, or float64 if it would
+        snaps["p"].append(stored(state.p))             # underflow (mps.output.fields)
         snaps["kind"].append(state.kind.copy())
 
     wall0 = time.perf_counter()
