@@ -17,7 +17,11 @@ and adds:
   ``_xsrf`` cookie, but the standalone server never set that cookie, so every shutdown
   was refused (403 "_xsrf argument missing", voila-dashboards/voila#1458) and a closed
   tab's kernel lived until the idle cull.  `MpsVoilaHandler` sets the cookie with the
-  page, so a closed tab frees its slot at once (the cull stays as a backstop).
+  page, so a closed tab frees its slot at once (the cull stays as a backstop);
+* **odd paths answered 400** (`bad_path`): a request whose path holds a NUL or another
+  control byte, a backslash or a ``..`` segment (raw or percent-encoded) is refused
+  before any handler sees it (Voilà's static handler answered ``/%00`` with a 500 and a
+  traceback in the log).
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ import html
 import ipaddress
 import re
 import sys
+from urllib.parse import unquote
 
 import tornado.log
 import tornado.web
@@ -137,6 +142,35 @@ class HostRefused(tornado.web.RequestHandler):
         self.finish("403: this server does not answer to that Host name\n")
 
 
+def bad_path(path: str) -> str | None:
+    """Why the request path ``path`` (undecoded) is refused with 400, or None."""
+    try:
+        text = unquote(path or "/", errors="strict")
+    except UnicodeDecodeError:
+        return "path is not UTF-8"
+    if any(ord(c) < 32 or ord(c) == 127 for c in text):
+        return "control character in path"
+    if "\\" in text:
+        return "backslash in path"
+    if ".." in text.split("/"):
+        return "'..' segment in path"
+    return None
+
+
+class _BadPath(Matcher):
+    def match(self, request):
+        return {} if bad_path(request.path) is not None else None
+
+
+class PathRefused(tornado.web.RequestHandler):
+    def prepare(self):
+        tornado.log.app_log.warning("refused a request for %r: %s", self.request.path[:200],
+                                    bad_path(self.request.path))
+        self.set_status(400)
+        self.set_header("Content-Type", "text/plain; charset=utf-8")
+        self.finish("400: bad path\n")
+
+
 class MpsVoila(Voila):
     name = "mps-voila"
     allowed_hosts = List(Unicode(), config=True,
@@ -151,6 +185,7 @@ class MpsVoila(Voila):
         # first rule of the application: a request for a Host not allowed goes nowhere else
         self.app.default_router.rules.insert(0, Rule(_BadHost(self.allowed_hosts),
                                                      HostRefused))
+        self.app.default_router.rules.insert(1, Rule(_BadPath(), PathRefused))
         self.log.info("answering to Host: loopback addresses and %s",
                       ", ".join(self.allowed_hosts) or "nothing else")
         super().listen()

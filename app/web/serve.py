@@ -9,6 +9,10 @@ before it reaches the file system, and no request can print a traceback on the s
 (an unexpected error is one log line).  Connections are served by at most
 ``max_threads`` threads at once; one more is answered 503 at once and closed, and a
 connection idle for ``idle_timeout`` s is dropped, so idle sockets cannot pile up threads.
+A connection that has not sent a whole request line and its headers within
+``header_timeout`` s (counted from its start, or for a keep-alive connection from the
+first byte of its next request) is dropped too, however it trickles: a client sending a
+byte every few seconds cannot hold a thread.
 """
 from __future__ import annotations
 
@@ -16,6 +20,7 @@ import argparse
 import functools
 import http.server
 import os
+import socket
 import sys
 import threading
 from pathlib import Path
@@ -33,6 +38,8 @@ MAX_PATH = 1024
 MAX_THREADS = 32
 #: a connection that sends nothing for this long is closed [s]
 IDLE_TIMEOUT = 20.0
+#: the request line and headers must arrive within this long [s]
+HEADER_TIMEOUT = 5.0
 
 
 def bad_path(raw: str) -> str | None:
@@ -59,6 +66,43 @@ class Handler(http.server.SimpleHTTPRequestHandler):
     extensions_map = {**http.server.SimpleHTTPRequestHandler.extensions_map, **TYPES}
     quiet = False
     timeout = IDLE_TIMEOUT          # socket timeout: an idle keep-alive connection ends
+    header_timeout = HEADER_TIMEOUT
+    _served = 0
+
+    def handle_one_request(self):
+        """One request, its line and headers within `header_timeout` s: a timer shuts
+        the connection when they are not all in by then (the base class's socket timeout
+        restarts with every byte, so a trickle would hold the thread for ever)."""
+        if self._served:            # keep-alive: wait idle for the next request's first byte
+            try:
+                if not self.rfile.peek(1):
+                    self.close_connection = True
+                    return
+            except (TimeoutError, OSError):
+                self.close_connection = True
+                return
+        self._served += 1
+        self._late = False
+        self._deadline = threading.Timer(self.header_timeout, self._too_slow)
+        self._deadline.daemon = True
+        self._deadline.start()
+        try:
+            super().handle_one_request()
+        finally:
+            self._deadline.cancel()
+
+    def parse_request(self):
+        ok = super().parse_request()            # the headers are read by now
+        self._deadline.cancel()
+        return ok and not self._late            # cut short by the deadline: not served
+
+    def _too_slow(self):
+        self._late = True
+        self.close_connection = True
+        try:
+            self.connection.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
 
     def log_message(self, format, *args):  # noqa: A002 - the base class's name
         if not self.quiet:
@@ -115,7 +159,8 @@ class BoundedServer(http.server.ThreadingHTTPServer):
 
 
 def make_server(folder=DEFAULT_OUT, port: int = 8000, quiet: bool = False,
-                max_threads: int = MAX_THREADS, idle_timeout: float = IDLE_TIMEOUT):
+                max_threads: int = MAX_THREADS, idle_timeout: float = IDLE_TIMEOUT,
+                header_timeout: float = HEADER_TIMEOUT):
     """A `BoundedServer` for ``folder`` on 127.0.0.1:``port`` (0: any free port)."""
     folder = Path(folder)
     if not (folder / "index.html").exists() or not (folder / "explore.bin").exists():
@@ -124,8 +169,11 @@ def make_server(folder=DEFAULT_OUT, port: int = 8000, quiet: bool = False,
         raise ValueError(f"port={port!r} must be a whole number in [0, 65535]")
     if not (isinstance(idle_timeout, (int, float)) and 0 < idle_timeout <= 3600):
         raise ValueError(f"idle_timeout={idle_timeout!r} must be in (0, 3600] seconds")
+    if not (isinstance(header_timeout, (int, float)) and 0 < header_timeout <= 3600):
+        raise ValueError(f"header_timeout={header_timeout!r} must be in (0, 3600] seconds")
     cls = type("QuietHandler" if quiet else "Handler", (Handler,),
-               {"quiet": quiet, "timeout": float(idle_timeout)})
+               {"quiet": quiet, "timeout": float(idle_timeout),
+                "header_timeout": float(header_timeout)})
     handler = functools.partial(cls, directory=os.fspath(folder))
     return BoundedServer(("127.0.0.1", port), handler, max_threads)
 
