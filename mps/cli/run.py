@@ -43,6 +43,8 @@ class StopRequest:
         self.asked = 0
         self.t_end = None
         self.projected = None
+        #: a `mps.ensemble.interrupt.StopFlag` set by the signal (an ensemble's members)
+        self.flag = None
         self._old = {}
 
     def __call__(self) -> bool:
@@ -70,6 +72,8 @@ class StopRequest:
         return report
 
     def _handle(self, signum, frame):
+        if self.flag is not None:
+            self.flag.set()                 # the ensemble's members stop at their next step
         if self.signal is not None:
             raise KeyboardInterrupt         # the second one: stop now
         self.signal = signum
@@ -104,6 +108,7 @@ def run_scene(entry, views, args) -> int:
     flags.check_run_flags(args)
     folder = OutputFolder(args.out, open=False, flag="--out")     # checked, not made
     with folder, StopRequest(args.max_steps) as stop:
+        args.stop_request = stop                # the ensemble's members stop with the run
         scene = entry.build(options, params)
         t_end = args.t_end if args.t_end is not None else entry.t_end(options)
         steps = flags.check_times(t_end, scene.params, args.max_steps)
@@ -166,6 +171,18 @@ def run_scene(entry, views, args) -> int:
         except Exception as e:                 # a summary must never lose the run
             print(f"warning: could not summarise the run: {e}", file=sys.stderr)
             summary["summary_error"] = str(e)
+        if stop.signal is not None and status not in EXIT_SIGNAL.values():
+            # the signal came after the last step (during an ensemble, or the summary):
+            # what was done is written, said to be interrupted
+            name = signal.Signals(stop.signal).name
+            text = (f"interrupted by {name} after the run reached t="
+                    f"{result.meta['t_reached']:.4f} s"
+                    + (" (the ensemble's members stopped at their next step)"
+                       if getattr(args, "ensemble", None) is not None else ""))
+            result.meta.update(status="interrupted", message=text)
+            summary.update(status="interrupted", message=text)
+            status = EXIT_SIGNAL[stop.signal]
+            print(f"error: {text}", file=sys.stderr)
         try:
             paths = write_set(folder, result, summary, views.figures(args))
         except OSError as e:

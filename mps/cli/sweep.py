@@ -102,11 +102,41 @@ def ensemble_summary(args, scene_kwargs, t_end, scene="weir_surge", params=None)
     if args.ensemble is None:
         return None
     check_ensemble_args(args)
-    from mps.ensemble import run_ensemble
-    out = run_ensemble(scene, scene_kwargs, count=args.ensemble, t_end=t_end,
-                       seed=args.seed, jitter=args.jitter, params=params,
-                       workers=args.workers, scheduler=scheduler_of(args),
-                       backend=_backend(args))
+    import functools
+    from mps.ensemble import ensemble_stats, run_ensemble
+    from mps.ensemble.interrupt import StopFlag, interruptible_member, not_started_record
+    from mps.ensemble.member import member_specs, run_member
+    stop = getattr(args, "stop_request", None)        # the command's signal handler
+    if stop is not None and stop.signal is not None:  # stopped before the ensemble began
+        specs = member_specs(scene, scene_kwargs, count=args.ensemble, t_end=t_end,
+                             seed=args.seed, jitter=args.jitter, params=params)
+        recs = [not_started_record(s) for s in specs]
+        return dict(ensemble_stats(recs, seed=args.seed, jitter=args.jitter), records=recs)
+    local = scheduler_of(args) is None
+    landed = []
+
+    def said(spec, rec):
+        landed.append(rec)
+        print(f"ensemble: member {spec.index} {rec.get('status')} ({len(landed)} of "
+              f"{args.ensemble})", file=sys.stderr, flush=True)
+    print(f"ensemble: {args.ensemble} members starting", file=sys.stderr, flush=True)
+    with StopFlag() as flag:
+        if stop is not None:
+            stop.flag = flag
+            if stop.signal is not None:           # it came just now
+                flag.set()
+        try:
+            out = run_ensemble(scene, scene_kwargs, count=args.ensemble, t_end=t_end,
+                               seed=args.seed, jitter=args.jitter, params=params,
+                               workers=args.workers, scheduler=scheduler_of(args),
+                               backend=_backend(args),
+                               fn=functools.partial(interruptible_member,
+                                                    flag_path=flag.path)
+                               if local else run_member,
+                               stopped=flag.is_set if local else None, on_result=said)
+        finally:
+            if stop is not None:
+                stop.flag = None
     return out
 
 

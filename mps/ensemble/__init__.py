@@ -42,14 +42,15 @@ def check_options(count=1, seed=0, jitter=JITTER, workers=None, scheduler=None):
 
 
 def execute(specs, *, workers=None, scheduler=None, fn=run_member, on_result=None,
-            backend="numba"):
+            backend="numba", stopped=None):
     """Run the members ``specs`` and return their records in order.
 
     ``workers``: processes (default: every core; with ``scheduler="local"`` the number of
     Dask workers, default 2).  ``scheduler``: None (this machine's process pool),
     ``"local"`` or ``"tcp://HOST:PORT"`` (Dask).  ``fn`` is the member function (a
     module-level function of one `MemberSpec`); ``on_result(spec, record)`` is called in
-    this process as each member lands."""
+    this process as each member lands.  ``stopped()`` (process pool only): a stop
+    request, `mps.ensemble.interrupt`."""
     if workers is not None:
         check_workers(workers)
     specs = list(specs)
@@ -61,7 +62,7 @@ def execute(specs, *, workers=None, scheduler=None, fn=run_member, on_result=Non
                         backend=backend)
     from mps.ensemble.pool import run_pool
     return run_pool(specs, fn, workers or os.cpu_count() or 1, on_result=on_result,
-                    backend=backend)
+                    backend=backend, stopped=stopped)
 
 
 def ensemble_stats(members, *, seed, jitter) -> dict:
@@ -82,7 +83,7 @@ def ensemble_stats(members, *, seed, jitter) -> dict:
 
 def run_ensemble(scene="class_scene", scene_kwargs=None, *, count=4, t_end=3.0, seed=0,
                  jitter=JITTER, params=None, workers=None, scheduler=None, fn=run_member,
-                 backend="numba", tag="") -> dict:
+                 backend="numba", tag="", stopped=None, on_result=None) -> dict:
     """Run ``count`` members of ``scene`` (a name of `mps.ensemble.member.SCENES` or
     ``"module:function"``, called with ``scene_kwargs``) and return `ensemble_stats` plus
     ``records`` (each member's full record: hydrographs, digest, worker facts).
@@ -90,7 +91,8 @@ def run_ensemble(scene="class_scene", scene_kwargs=None, *, count=4, t_end=3.0, 
     check_options(count, seed, jitter, workers, scheduler)
     specs = member_specs(scene, scene_kwargs, count=count, t_end=t_end, seed=seed,
                          jitter=jitter, params=params, backend=backend, tag=tag)
-    recs = execute(specs, workers=workers, scheduler=scheduler, fn=fn, backend=backend)
+    recs = execute(specs, workers=workers, scheduler=scheduler, fn=fn, backend=backend,
+                   stopped=stopped, on_result=on_result)
     out = ensemble_stats(recs, seed=seed, jitter=jitter)
     out["records"] = recs
     return out

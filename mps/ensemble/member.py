@@ -185,11 +185,17 @@ def warm(backend="numba"):
         run(weir_surge(l0=0.1, **kw), 0.015, backend=backend)
 
 
-def worker_init(t_created=None, backend="numba"):
+def worker_init(t_created=None, backend="numba", quiet_signals=False):
     """Start-up of a worker process: warm numba once, remember how long it took.
 
     ``t_created`` is the parent's ``time.time()`` when it asked for the worker, so
-    ``start_seconds`` is the process start and imports (same machine only)."""
+    ``start_seconds`` is the process start and imports (same machine only).
+    ``quiet_signals``: ignore SIGINT and SIGTERM (the parent stops the members,
+    `mps.ensemble.interrupt`)."""
+    if quiet_signals:
+        import signal
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
     t0 = time.time()
     _WORKER.update(pid=os.getpid(), host=socket.gethostname(),
                    start_seconds=(t0 - t_created) if t_created else None)
@@ -226,7 +232,6 @@ def run_member(spec: MemberSpec, *, progress=None, cancel=None,
     ``progress`` and ``cancel`` go to `mps.driver.simulate.run` (a cancelled run raises
     `mps.errors.Cancelled`); ``keep_result`` also returns the run's `Result` itself under
     ``"result"`` (snapshots included: e.g. the dashboard animates member 0)."""
-    from mps.driver.hydrograph import peaks
     from mps.driver.simulate import run
     from mps.errors import SimulationUnstable
     scene = build(spec)
@@ -236,18 +241,29 @@ def run_member(spec: MemberSpec, *, progress=None, cancel=None,
                      cancel=cancel)
     except SimulationUnstable as e:
         result, status, message = e.result, "unstable", str(e)
+    rec = record_of(spec, result, status, message)
+    if keep_result:
+        rec["result"] = result
+    return rec
+
+
+def record_of(spec: MemberSpec, result, status: str, message: str = "") -> dict:
+    """A member's record from its (possibly partial) `Result` (see `run_member`): peaks
+    only when it finished ('ok')."""
+    from mps.driver.hydrograph import peaks
     rec = dict(index=spec.index, seed=spec.seed, jitter=spec.jitter, tag=spec.tag,
                status=status, message=message)
     if status == "ok":
         rec.update(peaks(result.extra)["smooth"])
     else:
         rec.update({k: None for k in PEAK_KEYS})
+    if result is None:
+        return rec
     ex = result.extra
-    secs = [float(s) for s in ex["q_sections"]]
-    rec["hydrograph"] = dict(t=[float(v) for v in ex["q_t"]], sections=secs,
-                             q=[[float(v) for v in row] for row in ex["q_count_smooth"]])
-    if keep_result:
-        rec["result"] = result
+    if all(k in ex for k in ("q_sections", "q_t", "q_count_smooth")):
+        secs = [float(s) for s in ex["q_sections"]]
+        rec["hydrograph"] = dict(t=[float(v) for v in ex["q_t"]], sections=secs,
+                                 q=[[float(v) for v in row] for row in ex["q_count_smooth"]])
 
     # the fluid's energies every ENERGY_STRIDE-th sample (the scheme table's energy budget)
     ser = result.series

@@ -49,10 +49,14 @@ def failed_record(spec, message, attempts):
                 status="failed", message=message, attempts=attempts)
 
 
-def run_pool(specs, fn, workers: int, on_result=None, backend="numba"):
+def run_pool(specs, fn, workers: int, on_result=None, backend="numba", stopped=None):
     """Run ``fn(spec)`` for every spec on ``workers`` processes; return the records in the
     order of ``specs``.  ``on_result(spec, record)`` is called as each member finishes
-    (failed ones included), in the parent process."""
+    (failed ones included), in the parent process.  ``stopped()`` true (a stop request,
+    `mps.ensemble.interrupt`): no member is started any more (each is recorded
+    interrupted), none is retried, and the workers ignore SIGINT/SIGTERM (the members
+    stop through ``fn``'s own cancel)."""
+    from mps.ensemble.interrupt import not_started_record
     ctx = context()
     specs = list(specs)
     todo = deque(range(len(specs)))
@@ -64,7 +68,8 @@ def run_pool(specs, fn, workers: int, on_result=None, backend="numba"):
     def executor(s):
         if slots[s] is None:
             slots[s] = ProcessPoolExecutor(1, mp_context=ctx, initializer=worker_init,
-                                           initargs=(time.time(), backend))
+                                           initargs=(time.time(), backend,
+                                                     stopped is not None))
         return slots[s]
 
     def land(k, rec):
@@ -74,6 +79,11 @@ def run_pool(specs, fn, workers: int, on_result=None, backend="numba"):
 
     try:
         while todo or running:
+            while todo and stopped is not None and stopped():
+                k = todo.popleft()
+                land(k, not_started_record(specs[k]))
+            if not (todo or running):
+                break
             busy = {s for s, _ in running.values()}
             for s in range(len(slots)):
                 if s not in busy and todo:
@@ -88,7 +98,11 @@ def run_pool(specs, fn, workers: int, on_result=None, backend="numba"):
                 except BrokenProcessPool:
                     slots[s].shutdown(wait=True)
                     slots[s] = None
-                    if tries[k] < ATTEMPTS:
+                    if stopped is not None and stopped():
+                        land(k, dict(failed_record(specs[k], "its worker process ended "
+                                                   "after the stop request", tries[k]),
+                                     status="interrupted"))
+                    elif tries[k] < ATTEMPTS:
                         todo.appendleft(k)
                     else:
                         land(k, failed_record(specs[k], f"its worker process died "
