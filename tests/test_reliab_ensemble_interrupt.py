@@ -95,3 +95,24 @@ def test_second_sigint_aborts_and_keeps_the_old_set(tmp_path, capsys):
     assert p.returncode == 130, "".join(seen) + err
     assert "aborted" in err and "Traceback" not in err, err
     assert json.loads((out / "summary.json").read_text())["run_id"] == old
+
+
+def test_signal_after_the_last_step_is_not_absorbed(tmp_path, capsys, monkeypatch):
+    """Finding 4's last case: a SIGINT after the run's last step (here while the run is
+    summarised) exited 0 with status ok; now the finished run is written, said to be
+    interrupted, exit 130."""
+    import mps.output.fields as fields
+    from mps.cli.main import main as cli_main
+    real = fields.field_warnings
+
+    def signal_then_check(result):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real(result)
+    monkeypatch.setattr(fields, "field_warnings", signal_then_check)
+    out = tmp_path / "o"
+    code = cli_main(["hydrostatic", "--l0", "0.05", "--t-end", "0.05", "--backend", "numpy",
+                     "--quiet", "--out", str(out)])
+    assert code == 130, capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and "after the run reached" in s["message"]
+    assert s["t_reached"] >= 0.05 - 1e-9
