@@ -515,10 +515,10 @@ def add_build_args(p: argparse.ArgumentParser):
 
 
 def build_from_args(args) -> int:
-    from mps.cli.checks import check_web_build
-    check_web_build(args)
     slopes = QUICK_SLOPES if args.quick else (
         parse_slopes(args.slopes) if args.slopes else FULL_SLOPES)
+    from mps.cli.checks import check_web_build
+    check_web_build(args)
     build(out=args.out, slopes=slopes, t_end=args.t_end, frame_interval=args.frame_interval,
           backend=args.backend, cache=args.cache, jobs=args.jobs, pyodide_url=args.pyodide_url,
           ensemble=args.ensemble if args.ensemble is not None else

@@ -19,10 +19,11 @@ from __future__ import annotations
 import argparse
 import functools
 import http.server
+import io
 import os
-import socket
 import sys
 import threading
+import time
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
@@ -68,41 +69,37 @@ class Handler(http.server.SimpleHTTPRequestHandler):
     timeout = IDLE_TIMEOUT          # socket timeout: an idle keep-alive connection ends
     header_timeout = HEADER_TIMEOUT
     _served = 0
+    _deadline = None
+
+    def setup(self):
+        super().setup()
+        # every read of the request goes through the deadline (`_DeadlineReader`)
+        self.rfile.close()
+        self.rfile = io.BufferedReader(_DeadlineReader(self))
 
     def handle_one_request(self):
-        """One request, its line and headers within `header_timeout` s: a timer shuts
-        the connection when they are not all in by then (the base class's socket timeout
-        restarts with every byte, so a trickle would hold the thread for ever)."""
+        """One request, its line and headers within `header_timeout` s (the socket's
+        own timeout restarts with every byte, so a trickle would hold the thread for
+        ever): past the deadline a read raises TimeoutError and the connection ends."""
         if self._served:            # keep-alive: wait idle for the next request's first byte
             try:
                 if not self.rfile.peek(1):
                     self.close_connection = True
                     return
-            except (TimeoutError, OSError):
+            except OSError:
                 self.close_connection = True
                 return
         self._served += 1
-        self._late = False
-        self._deadline = threading.Timer(self.header_timeout, self._too_slow)
-        self._deadline.daemon = True
-        self._deadline.start()
+        self._deadline = time.monotonic() + self.header_timeout
         try:
             super().handle_one_request()
         finally:
-            self._deadline.cancel()
+            self._deadline = None
 
     def parse_request(self):
         ok = super().parse_request()            # the headers are read by now
-        self._deadline.cancel()
-        return ok and not self._late            # cut short by the deadline: not served
-
-    def _too_slow(self):
-        self._late = True
-        self.close_connection = True
-        try:
-            self.connection.shutdown(socket.SHUT_RDWR)
-        except OSError:
-            pass
+        self._deadline = None
+        return ok
 
     def log_message(self, format, *args):  # noqa: A002 - the base class's name
         if not self.quiet:
@@ -118,6 +115,30 @@ class Handler(http.server.SimpleHTTPRequestHandler):
     def list_directory(self, path):
         self.send_error(404, "no directory listings")
         return None
+
+
+class _DeadlineReader(io.RawIOBase):
+    """The connection's reads, each with the socket timeout cut to what is left of the
+    handler's deadline (no deadline: the idle timeout)."""
+
+    def __init__(self, handler):
+        self.handler = handler
+
+    def readable(self):
+        return True
+
+    def readinto(self, buf):
+        h = self.handler
+        sock = h.connection
+        if h._deadline is None:
+            sock.settimeout(h.timeout)
+        else:
+            left = h._deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError(f"request line and headers not in within "
+                                   f"{h.header_timeout:g} s")
+            sock.settimeout(min(left, h.timeout) if h.timeout else left)
+        return sock.recv_into(buf)
 
 
 class BoundedServer(http.server.ThreadingHTTPServer):
