@@ -150,3 +150,20 @@ def test_adaptive_run_projected_past_its_budget_stops_early(tmp_path, capsys):
     assert s["status"] == "step-budget" and s["steps"] < 1_000_000
     assert "would need about" in s["message"] and "--max-steps" in s["message"]
     assert time.monotonic() - t0 < 300                   # hang guard
+
+
+def test_adaptive_pace_gives_the_estimate_the_start_could_not(capsys):
+    """The projection itself: at 200 steps for 1 ms of a 1 s run taking 1 s of wall, the
+    run needs 200,000 steps (within the budget) and about 17 minutes: said once; a pace
+    of 200 steps per microsecond projects past the budget and the next ask stops."""
+    from mps.cli.run import StopRequest
+    stop = StopRequest(1_000_000)
+    stop.project(1.0)
+    report = stop.watch()
+    report(0.001, 1.0, 200, 1.0)
+    report(0.002, 1.0, 400, 2.0)
+    err = capsys.readouterr().err
+    assert err.count("note:") == 1 and "200,000 steps" in err and "17 minutes" in err, err
+    assert stop() is False and stop.projected is None
+    report(1e-6 * 3, 1.0, 600, 2.1)
+    assert stop() is True and stop.over_budget and stop.projected == 200_000_000

@@ -19,7 +19,8 @@ import signal
 import sys
 
 from mps.cli import flags
-from mps.cli.progress import describe, progress_printer, newline_if_tty
+from mps.cli.progress import (LONG_RUN, _minutes, describe, progress_printer,
+                              newline_if_tty)
 from mps.cli.write import base_summary, write_set
 
 EXIT_OK, EXIT_INPUT, EXIT_STOPPED, EXIT_WRITE = 0, 2, 3, 4
@@ -62,11 +63,19 @@ class StopRequest:
 
     def watch(self, progress=None):
         """A progress callback that projects the run's steps, then calls ``progress``."""
+        said = []
+
         def report(t, t_end, step, wall):
             if self.t_end is not None and step >= PROJECT_AFTER and t > 0:
                 steps = step * self.t_end / t
                 if steps > self.max_steps:
                     self.projected = int(min(steps, 1e18))
+                elif not said and wall * self.t_end / t > LONG_RUN:
+                    said.append(True)           # the estimate the start could not give
+                    print(f"\nnote: at the pace of its first {step:,} adaptive steps this "
+                          f"run needs about {steps:,.0f} steps, about "
+                          f"{_minutes(wall * self.t_end / t)}; Ctrl-C stops it at the end "
+                          f"of a step and writes what it has", file=sys.stderr, flush=True)
             if progress is not None:
                 progress(t, t_end, step, wall)
         return report
