@@ -121,6 +121,9 @@ def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy
             for d in extra.get("courant", {}).get("largest", []):
                 if d["case"] == "mm" and d["scheme"] == "textbook":
                     best = d.get("largest_target") or d.get("largest_accurate")
+            if best is None:           # no sweep in this run: the committed sweep's
+                from benchmarks.peers import adopted_courant
+                best = adopted_courant()
             extra["peers"] = run_peers(out, courant=best, install=install_peer, log=log)
         if hog:
             from benchmarks.hog import hog_rows

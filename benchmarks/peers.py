@@ -276,7 +276,8 @@ def table(rows):
     lines = ["wall s per simulated s (the peer: from its second step, the boundary's volume "
              "map and our recording callback excluded); front error RMS against Table 2, "
              "aligned and raw, one front definition for both (`mps.driver.gauges.FrontGauge`"
-             "); ratio = this / peer.", "",
+             "); ratio = this / peer, marked \u2020 where an aligned error exceeds "
+             f"{100 * ALIGNED_BOUND:g}% (not a comparison at equal error).", "",
              "| case | peer | this wall/sim s | peer wall/sim s | ratio | this aligned / raw "
              "| peer aligned / raw | this steps, mean dt | peer steps, mean dt |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -289,7 +290,8 @@ def table(rows):
                          f" {r['this_steps']}, {r['this_mean_dt']:.3g} s | - |")
             continue
         lines.append(f"| {r['case']} | {r['peer']} | {f(r['this_wall_per_sim_s'])} | "
-                     f"{f(r['peer_wall_per_sim_s'])} | {f(r['ratio'])} | "
+                     f"{f(r['peer_wall_per_sim_s'])} | {f(r['ratio'])}"
+                     f"{DAGGER if r.get('equal_error') is False else ''} | "
                      f"{f(r['this_rms_aligned'], 100)}% / {f(r['this_rms_raw'], 100)}% | "
                      f"{f(r['peer_rms_aligned'], 100)}% / {f(r['peer_rms_raw'], 100)}% | "
                      f"{r['this_steps']}, {r['this_mean_dt']:.3g} s | "
@@ -327,12 +329,44 @@ def peer_row(case, this, peer, peer_name=PEER):
         return row
     pm = front_measures(peer["t"], peer["front"])
     pw = peer["wall_s"] / peer["sim_s"]
+    # "at equal aligned error": the ratio counts only where both are within the bound
+    row["aligned_bound"] = ALIGNED_BOUND
+    row["equal_error"] = bool(tm["rms_aligned"] <= ALIGNED_BOUND
+                              and pm["rms_aligned"] <= ALIGNED_BOUND)
     row.update(peer_wall_per_sim_s=pw, ratio=row["this_wall_per_sim_s"] / pw,
                peer_rms_aligned=pm["rms_aligned"], peer_rms_raw=pm["rms_raw"],
                peer_mean_dt=peer["mean_dt"], peer_steps=peer["steps"],
                peer_shift_T=pm["shift_T"], peer_speed_after_1_5=pm["speed_after_1_5"],
                peer_n_fluid=peer["n_fluid"])
     return row
+
+
+#: the aligned front error at which the peer ratio is read (issue 26's target: this / peer
+#: <= 0.5 at an aligned error <= 4.5 %, the fixed step's own error, 4.3 %, rounded up)
+ALIGNED_BOUND = 0.045
+DAGGER = " \u2020"
+#: the Courant number of the recommended step when ``bench --peers`` runs without
+#: ``--courant``: the sweep's largest accurate one for Martin & Moyce, textbook
+#: (results/bench.json ``courant.largest``: 0.5 in the sweep adopted at a855836)
+DEFAULT_COURANT = 0.5
+
+
+def adopted_courant(results=None):
+    """The recommended Courant number of Martin & Moyce, textbook scheme: the one the
+    committed Courant sweep found (``courant.largest`` of results/bench.json: its
+    ``largest_target``, else ``largest_accurate``), else `DEFAULT_COURANT`."""
+    from benchmarks.readme import RESULTS
+    path = Path(RESULTS if results is None else results) / "bench.json"
+    try:
+        largest = json.loads(path.read_text()).get("courant", {}).get("largest", [])
+    except (OSError, ValueError):
+        largest = []
+    for d in largest:
+        if d.get("case") == "mm" and d.get("scheme") == "textbook":
+            c = d.get("largest_target") or d.get("largest_accurate")
+            if c:
+                return float(c)
+    return DEFAULT_COURANT
 
 
 #: the variants of this engine set beside the peer: today's fixed step, and the
