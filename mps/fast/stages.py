@@ -198,8 +198,8 @@ def number_density_and_source(pos, vel, kind, awake, coff, cand, radius, re_n, n
     row i holds first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the
     others up to ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Dummies
     get empty rows: nothing is computed *for* a dummy, it only appears as a neighbour.
-    The inner loop is branch-free (the distance tests are unpredictable; a mispredicted
-    branch costs more than a sqrt).
+    The inner loop branches on the radius test (measured faster here than the branch-free
+    form: it skips a sqrt and a division for the ~30 % of candidates outside).
 
     Then n*_i = sum w(r_ij) within re_n over awake j (dummies included); the boundary
     class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga mix with
@@ -237,17 +237,21 @@ def number_density_and_source_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand
                 dx = pos[j, 0] - x
                 dy = pos[j, 1] - y
                 d2 = dx * dx + dy * dy
-                r = np.sqrt(d2)
-                inside = awake[j] & (d2 < r2)
-                near = inside & (r < re_n)
-                ir = 1.0 / r
-                nbr[kn] = j
-                inv[kn] = ir
-                kn += near
-                s += weight(re_n, ir) if near else 0.0
-                tmpj[kf] = j
-                tmpd[kf] = ir
-                kf += inside & (~near)
+                # a branch on "within radius" (about 70 % of the candidates), so the
+                # sqrt, the division and the stores are skipped for the rest: 9 %
+                # faster than the branch-free loop it replaced, same bits (issue 26)
+                if awake[j] and d2 < r2:
+                    r = np.sqrt(d2)
+                    ir = 1.0 / r
+                    if r < re_n:
+                        nbr[kn] = j
+                        inv[kn] = ir
+                        kn += 1
+                        s += weight(re_n, ir)
+                    else:
+                        tmpj[kf] = j
+                        tmpd[kf] = ir
+                        kf += 1
             offn[i] = kn
             for q in range(kf):
                 nbr[kn] = tmpj[q]
