@@ -95,7 +95,7 @@ def render_validation(d: dict) -> str:
 #: the sections of bench.json that a benchmark run can add without its grid (``--peers``,
 #: ``--ensemble``, ``--speedup``, ...): `adopt` merges them into results/bench.json, each
 #: with its own provenance (``section_provenance``)
-BENCH_SECTIONS = ("peers", "ensemble", "class_speedup", "courant", "hog")
+BENCH_SECTIONS = ("peers", "ensemble", "class_speedup", "courant", "hog", "speed26")
 
 
 def render_bench(d: dict) -> str:
@@ -129,7 +129,9 @@ def render_bench(d: dict) -> str:
                             "issue 21's filing (`--speedup`)", _speedup),
                            ("courant", "Work against precision by Courant number "
                             "(`--courant`)", _courant),
-                           ("hog", "Threads beside a CPU hog (`--hog`)", _hog)):
+                           ("hog", "Threads beside a CPU hog (`--hog`)", _hog),
+                           ("speed26", "This engine against its stepping of issue 26's "
+                            "filing (`python -m benchmarks.speed26`)", _speed26)):
         if d.get(key):
             sec = dict(d, provenance=d.get("section_provenance", {}).get(key,
                                                                            d.get("provenance")))
@@ -141,6 +143,11 @@ def _when(sec, key):
     m = (sec.get("section_provenance") or {}).get(key, {}).get("machine") or sec["machine"]
     return f" ({m['when']}, {m['cpus']} CPUs, load before {m['load_before']}, after " \
            f"{m['load_after']})"
+
+
+def _speed26(sec):
+    from benchmarks.speed26 import table
+    return table(sec)
 
 
 def _peers(rows):

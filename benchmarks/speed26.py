@@ -1,0 +1,267 @@
+"""Issue 26's rows (``python -m benchmarks.speed26 [--quick] [--out DIR]``): this engine
+against its own stepping frozen at the issue's filing (commit `FROZEN_COMMIT`), side by
+side, and each lever alone.
+
+The frozen stepping is the frozen *code*: ``git archive FROZEN_COMMIT mps`` unpacked into
+OUT (`frozen_tree`) and put first on the ``PYTHONPATH`` of its runs, so nothing later in
+the engine leaks into it.  Every run is its own interpreter (`benchmarks.speed_run`),
+after a warm-up that loads the compiled kernels from the cache; the variants run
+interleaved in rounds (the order reversed every other round, as ``bench --speedup``
+does), ``repeats`` rounds; a row takes the variant's best run (the machine's noise only
+adds time) and keeps every run's load.  Times are wall and process CPU inside the step
+(the driver's gauges excluded); the ensemble row is the click's wall time, worker start
+included.  No test asserts a time: the rows are what the machine gave, with its load.
+
+Rows (`VARIANTS`): the paper scene (full channel, l0 = 0.02 m, fixed 1 ms, 3 s) and the
+class geometry at l0 = 0.02 m (single run, and the K = 4 click on 2 workers), frozen and
+today; the levers alone on today's engine (the CG tolerance, 2 threads).  The levers
+that change the flow are judged by their peaks over the K = 4 ensembles (`lever_peaks`).
+Results are written to OUT/speed26.json, resumable: a run already there is not redone.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the engine as issue 26 was filed (main at its filing)
+FROZEN_COMMIT = "ead98e7"
+T_END = 3.0
+#: (key, case, tree, l0, Params changes, NumbaBackend keywords, why)
+VARIANTS = [
+    ("paper frozen", "paper", "frozen", 0.02, {}, {}, "the baseline"),
+    ("paper today", "paper", "today", 0.02, {}, {}, "this branch, defaults"),
+    ("paper cg_tol 1e-6", "paper", "today", 0.02, dict(cg_tol=1e-6), {},
+     "lever: CG tolerance 1e-6 (default 1e-8)"),
+    ("paper cg_tol 1e-4", "paper", "today", 0.02, dict(cg_tol=1e-4), {},
+     "lever: CG tolerance 1e-4"),
+    ("paper 2 threads", "paper", "today", 0.02, {}, dict(threads=2, guard=False),
+     "lever: 2 threads, every step threaded (no guard)"),
+    ("class frozen", "class", "frozen", 0.02, {}, {}, "the baseline"),
+    ("class today", "class", "today", 0.02, {}, {}, "this branch, defaults"),
+    ("class cg_tol 1e-4", "class", "today", 0.02, dict(cg_tol=1e-4), {},
+     "lever: CG tolerance 1e-4"),
+]
+#: the K = 4 clicks (key, tree, Params changes)
+CLICKS = [("click frozen", "frozen", {}), ("click today", "today", {}),
+          ("click cg_tol 1e-4", "today", dict(cg_tol=1e-4)),
+          ("click cg_tol 1e-6", "today", dict(cg_tol=1e-6))]
+
+
+def frozen_tree(out, commit=FROZEN_COMMIT, root=ROOT):
+    """``mps/`` of ``commit`` unpacked into OUT/frozen-COMMIT (once); returns the folder."""
+    dest = Path(out) / f"frozen-{commit}"
+    if (dest / "mps" / "__init__.py").exists():
+        return dest
+    dest.mkdir(parents=True, exist_ok=True)
+    arch = subprocess.run(["git", "-C", str(root), "archive", commit, "mps"],
+                          capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=arch, check=True)
+    return dest
+
+
+def run_spec(spec, tree, out, timeout=3600):
+    """One run of ``spec`` in its own interpreter on ``tree`` ("today" or "frozen")."""
+    env = dict(os.environ)
+    path = [str(ROOT)]
+    if tree == "frozen":
+        path.insert(0, str(frozen_tree(out)))
+    env["PYTHONPATH"] = os.pathsep.join(path)
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "speed_run.py"),
+                        json.dumps(spec)], capture_output=True, text=True, env=env,
+                       timeout=timeout, cwd=str(out))
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+    if r.returncode != 0 or not lines:
+        return dict(status="error", error=(r.stderr or r.stdout)[-400:])
+    return json.loads(lines[-1])
+
+
+def _finite(v):
+    """NaN -> None (bench.json is strict JSON)."""
+    if isinstance(v, float) and not np.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_finite(x) for x in v]
+    return v
+
+
+def _load(path):
+    return json.loads(path.read_text()) if path.exists() else dict(runs={})
+
+
+def measure(out, repeats=3, t_end=T_END, clicks=True, click_repeats=1, log=print):
+    """Run every variant ``repeats`` times interleaved, the K = 4 clicks in the first
+    ``click_repeats`` rounds (resumable in OUT/speed26.json)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "speed26.json"
+    data = _load(path)
+    runs = data["runs"]
+    jobs = [(k, dict(case=c, l0=l0, t_end=t_end, params=p, backend=b), tree, repeats)
+            for k, c, tree, l0, p, b, _ in VARIANTS]
+    if clicks:
+        jobs += [(k, dict(case="ensemble", l0=0.02, t_end=t_end, count=4, workers=2,
+                          params=p), tree, click_repeats) for k, tree, p in CLICKS]
+    for r in range(max(repeats, click_repeats if clicks else 0)):
+        for key, spec, tree, reps in (jobs if r % 2 == 0 else jobs[::-1]):
+            have = runs.setdefault(key, [])
+            if len(have) > r or r >= reps:
+                continue
+            t = time.perf_counter()
+            rec = _finite(run_spec(spec, tree, out))
+            rec.update(round=r, tree=tree, spec=spec,
+                       utc=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+            have.append(rec)
+            path.write_text(json.dumps(data, indent=1))
+            log(f"  speed26 {key:22s} round {r}: {rec.get('status')} "
+                f"{rec.get('ms_per_step', float('nan')):.3f} ms/step "
+                f"cpu {rec.get('cpu_ms_per_step', float('nan')):.3f} "
+                f"cg {rec.get('cg_per_step', float('nan')):.2f} wall {rec.get('wall_s', 0):.1f} s "
+                f"load {rec.get('load_1min')} ({time.perf_counter() - t:.0f} s)")
+    return data
+
+
+def best(recs, key="ms_per_step"):
+    ok = [r for r in recs if r.get("status") == "ok" and r.get(key) is not None]
+    return min(ok, key=lambda r: r[key]) if ok else None
+
+
+def _mean_sd(v):
+    v = np.asarray([x for x in v if x is not None], dtype=float)
+    if len(v) == 0:
+        return None, None
+    return float(v.mean()), (float(v.std(ddof=1)) if len(v) > 1 else None)
+
+
+def rows(data):
+    """The bench.json ``speed26`` section from the measured runs: ``steps`` (ms per step,
+    CPU ms per step, CG iterations, ratio to the frozen run of the same scene, target),
+    ``clicks`` (the K = 4 click's wall time, peaks mean +- sd) and ``lever_peaks``
+    (each flow-changing lever's peak ratio against the frozen ensemble's, in standard
+    errors of the difference)."""
+    runs = data["runs"]
+    steps = []
+    for key, case, tree, l0, p, b, why in VARIANTS:
+        bst = best(runs.get(key, []))
+        if bst is None:
+            continue
+        base = best(runs.get(f"{case} frozen", []))
+        cpu_best = best(runs.get(key, []), "cpu_ms_per_step")
+        loads = [r["load_1min"][0] for r in runs.get(key, []) if r.get("load_1min")]
+        row = dict(variant=key, case=case, l0=l0, why=why, params=p, backend=b,
+                   n_particles=bst["n_particles"], steps=bst["steps"],
+                   ms_per_step=bst["ms_per_step"],
+                   cpu_ms_per_step=cpu_best["cpu_ms_per_step"],
+                   cg_per_step=bst["cg_per_step"], peak_ratio=bst.get("peak_ratio"),
+                   runs=len(runs[key]), load_1min=[min(loads), max(loads)] if loads else None)
+        if base is not None:
+            row["speedup_wall"] = base["ms_per_step"] / bst["ms_per_step"]
+            row["speedup_cpu"] = (best(runs[f"{case} frozen"], "cpu_ms_per_step")
+                                  ["cpu_ms_per_step"] / row["cpu_ms_per_step"])
+        if key == "paper today":
+            row["target_ms"] = 1.6
+            row["meets"] = bool(bst["ms_per_step"] <= 1.6)
+        steps.append(row)
+    clicks = []
+    for key, tree, p in CLICKS:
+        recs = [r for r in runs.get(key, []) if r.get("status") == "ok"]
+        if not recs:
+            continue
+        bst = min(recs, key=lambda r: r["wall_s"])
+        pr = [x for r in recs for x in r["peak_ratio"]][:bst["count"]]
+        q = [x for r in recs for x in r["peak_q_weir"]][:bst["count"]]
+        m, sd = _mean_sd(bst["peak_ratio"])
+        qm, qsd = _mean_sd(bst["peak_q_weir"])
+        clicks.append(dict(variant=key, tree=tree, params=p, count=bst["count"],
+                           workers=bst["workers"], threads_per_member=1,
+                           wall_s=bst["wall_s"], target_s=10.0,
+                           meets=bool(bst["wall_s"] <= 10.0),
+                           peak_ratio=m, peak_ratio_sd=sd, peak_q_weir=qm,
+                           peak_q_weir_sd=qsd, members_peak_ratio=pr, members_q_weir=q,
+                           runs=len(recs), load_1min=bst["load_1min"]))
+    peaks = []
+    base = next((c for c in clicks if c["variant"] == "click frozen"), None)
+    for c in clicks:
+        if base is None or c is base or c["peak_ratio"] is None:
+            continue
+        se = np.sqrt(sum((x["peak_ratio_sd"] or 0.0) ** 2 / x["count"] for x in (c, base)))
+        d = c["peak_ratio"] - base["peak_ratio"]
+        peaks.append(dict(variant=c["variant"], d_peak_ratio=d, se=float(se),
+                          equal=bool(abs(d) <= 2 * se) if se > 0 else bool(d == 0)))
+    return dict(frozen_commit=FROZEN_COMMIT, steps=steps, clicks=clicks, lever_peaks=peaks)
+
+
+def table(sec):
+    """The speed26 section as Markdown (the README's speed section, `benchmarks.readme`)."""
+    f = lambda v, fmt=".2f": "-" if v is None else format(v, fmt)
+    lines = [f"Against the stepping frozen at {sec['frozen_commit']} (its code, run side by "
+             "side, interleaved, best of the rounds; wall and CPU ms inside the step; the "
+             "load is the 1-minute load average on this 2-core machine during the runs).",
+             "", "| variant | N | steps | ms/step | CPU ms/step | CG it/step | x frozen "
+             "(wall / CPU) | peak ratio | load |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in sec["steps"]:
+        sp = (f"{f(r.get('speedup_wall'))} / {f(r.get('speedup_cpu'))}"
+              if r.get("speedup_wall") else "-")
+        ld = "-" if not r.get("load_1min") else f"{r['load_1min'][0]:.1f}-{r['load_1min'][1]:.1f}"
+        lines.append(f"| {r['variant']} | {r['n_particles']} | {r['steps']} | "
+                     f"{f(r['ms_per_step'], '.3f')} | {f(r['cpu_ms_per_step'], '.3f')} | "
+                     f"{f(r['cg_per_step'])} | {sp} | {f(r['peak_ratio'], '.3f')} | {ld} |")
+    if sec["clicks"]:
+        lines += ["", "The K = 4 class click at l0 = 0.02 m (2 workers, 1 thread each; wall "
+                  "time of the click, worker start included; target 10 s):", "",
+                  "| click | wall s | peak ratio, mean +- sd | weir peak, mean +- sd | load |",
+                  "|---|---|---|---|---|"]
+        for c in sec["clicks"]:
+            lines.append(f"| {c['variant']} | {c['wall_s']:.1f} | {f(c['peak_ratio'], '.3f')}"
+                         f" +- {f(c['peak_ratio_sd'], '.3f')} | {f(c['peak_q_weir'], '.4f')} "
+                         f"+- {f(c['peak_q_weir_sd'], '.4f')} | "
+                         f"{c['load_1min'][0]:.1f}-{c['load_1min'][1]:.1f} |")
+    if sec["lever_peaks"]:
+        lines += ["", "Levers that change the flow, judged over the K = 4 ensembles (difference"
+                  " of the mean peak ratio from the frozen click's, and its standard error):",
+                  ""]
+        for p in sec["lever_peaks"]:
+            lines.append(f"- {p['variant']}: {p['d_peak_ratio']:+.3f} +- {p['se']:.3f} "
+                         f"({'within' if p['equal'] else 'outside'} 2 standard errors)")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="bench-out")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--t-end", type=float, default=T_END)
+    ap.add_argument("--no-clicks", action="store_true")
+    ap.add_argument("--click-repeats", type=int, default=1)
+    a = ap.parse_args(argv)
+    data = measure(a.out, a.repeats, a.t_end, clicks=not a.no_clicks,
+                   click_repeats=a.click_repeats,
+                   log=lambda m: print(m, file=sys.stderr, flush=True))
+    sec = rows(data)
+    (Path(a.out) / "speed26-rows.json").write_text(json.dumps(sec, indent=1))
+    # a bench.json of this section alone, for ``python -m mps report --adopt bench FILE``
+    done = sorted((r for recs in data["runs"].values() for r in recs
+                   if r.get("utc") and r.get("load_1min")), key=lambda r: r["utc"])
+    machine = dict(cpus=os.cpu_count(),
+                   when=f"{done[0]['utc']} - {done[-1]['utc']}" if done else "-",
+                   load_before=round(done[0]["load_1min"][0], 2) if done else None,
+                   load_after=round(done[-1]["load_1min"][-1], 2) if done else None)
+    (Path(a.out) / "bench-speed26.json").write_text(json.dumps(dict(
+        mode="speed26", machine=machine, speed26=sec,
+        command=f"python -m benchmarks.speed26 --repeats {a.repeats} --click-repeats "
+                f"{a.click_repeats} --t-end {a.t_end:g}"), indent=1))
+    print(table(sec))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
