@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 import time
 
@@ -42,8 +43,9 @@ STAGES = [
 
 
 @contextlib.contextmanager
-def timed_stages(totals):
-    """Wrap the stages of `STAGES` with timers adding into ``totals`` (label -> s)."""
+def timed_stages(totals, clock=time.perf_counter):
+    """Wrap the stages of `STAGES` with timers (``clock``) adding into ``totals``
+    (label -> s)."""
     from mps.fast import backend
     saved = []
     for path, label in STAGES:
@@ -56,11 +58,11 @@ def timed_stages(totals):
         totals.setdefault(label, 0.0)
 
         def wrapped(*a, _fn=fn, _label=label, **k):
-            t = time.perf_counter()
+            t = clock()
             try:
                 return _fn(*a, **k)
             finally:
-                totals[_label] += time.perf_counter() - t
+                totals[_label] += clock() - t
         saved.append((owner, name, fn))
         setattr(owner, name, wrapped)
     try:
@@ -70,9 +72,11 @@ def timed_stages(totals):
             setattr(owner, name, fn)
 
 
-def profile(scene, t_end, backend_kw=None, warm_steps=5):
-    """Run ``scene`` to ``t_end`` on a NumbaBackend(**backend_kw) with the stages timed.
-    Returns dict(steps, step_ms, cg_per_step, stages: {label: ms per step}, share)."""
+def profile(scene, t_end, backend_kw=None, warm_steps=5, cpu=True):
+    """Run ``scene`` to ``t_end`` on a NumbaBackend(**backend_kw) with the stages timed,
+    in process CPU time (``cpu``, the default: on a shared machine another process's load
+    does not add to it; one thread) or wall time.  Returns dict(steps, step_ms,
+    cg_per_step, stages: {label: ms per step}, share, clock)."""
     from mps.driver.simulate import run
     from mps.fast import NumbaBackend
     from mps.physics.step import Constants
@@ -83,17 +87,18 @@ def profile(scene, t_end, backend_kw=None, warm_steps=5):
     run(scene, warm_steps * scene.params.dt, backend=be, snapshot_interval=1.0)
     be = TimedBackend(NumbaBackend(scene, scene.params, Constants.of(scene.params), **kw))
     totals = {}
-    with timed_stages(totals):
+    with timed_stages(totals, time.process_time if cpu else time.perf_counter):
         res = run(scene, t_end, backend=be, snapshot_interval=t_end)
     steps = be.calls
     cg = res.series["cg_iterations"][1:]
-    step_s = be.seconds
+    step_s = be.cpu if cpu else be.seconds
     stages = {k: 1e3 * v / steps for k, v in totals.items() if v > 0}
     stages["other"] = max(1e3 * step_s / steps - sum(stages.values()), 0.0)
     return dict(steps=steps, step_ms=1e3 * step_s / steps,
                 cg_per_step=float(sum(cg) / max(len(cg), 1)),
                 stages=stages, share={k: v / (1e3 * step_s / steps)
-                                      for k, v in stages.items()})
+                                      for k, v in stages.items()},
+                clock="process CPU" if cpu else "wall")
 
 
 def main(argv=None):
@@ -103,14 +108,16 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=1.0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--json", default=None, help="also write the profile here")
+    ap.add_argument("--wall", action="store_true", help="wall time (default: process CPU)")
     a = ap.parse_args(argv)
     from mps.scenes.weir import class_scene, weir_surge
     sc = weir_surge(l0=a.l0) if a.scene == "paper" else class_scene(l0=a.l0)
-    out = profile(sc, a.t_end, dict(threads=a.threads))
+    out = profile(sc, a.t_end, dict(threads=a.threads), cpu=not a.wall)
     out.update(scene=a.scene, l0=a.l0, t_end=a.t_end, threads=a.threads,
                n_particles=int(sc.n))
     print(f"{a.scene} l0={a.l0} t_end={a.t_end} N={sc.n}: {out['steps']} steps, "
-          f"{out['step_ms']:.3f} ms/step, {out['cg_per_step']:.2f} CG it/step")
+          f"{out['step_ms']:.3f} {out['clock']} ms/step, {out['cg_per_step']:.2f} CG it/step"
+          f", load {os.getloadavg()[0]:.1f}")
     for k, v in sorted(out["stages"].items(), key=lambda kv: -kv[1]):
         print(f"  {k:28s} {v:7.3f} ms  {100 * out['share'][k]:5.1f} %")
     if a.json:
