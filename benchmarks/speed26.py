@@ -225,6 +225,14 @@ def table(sec):
                          f" +- {f(c['peak_ratio_sd'], '.3f')} | {f(c['peak_q_weir'], '.4f')} "
                          f"+- {f(c['peak_q_weir_sd'], '.4f')} | "
                          f"{c['load_1min'][0]:.1f}-{c['load_1min'][1]:.1f} |")
+    for prof in sec.get("profiles", []):
+        lines += ["", f"Profile of today's step ({prof['scene']} scene, l0 = {prof['l0']:g} m, "
+                  f"{prof['steps']} steps, {prof['clock']} time: {prof['step_ms']:.3f} ms per "
+                  f"step, {prof['cg_per_step']:.2f} CG iterations; `python -m "
+                  "benchmarks.stage_profile`):", "", "| stage | ms/step | share |",
+                  "|---|---|---|"]
+        for k, v in sorted(prof["stages"].items(), key=lambda kv: -kv[1]):
+            lines.append(f"| {k} | {v:.3f} | {100 * prof['share'][k]:.1f}% |")
     if sec["lever_peaks"]:
         lines += ["", "Levers that change the flow, judged over the K = 4 ensembles (difference"
                   " of the mean peak ratio from the frozen click's, and its standard error):",
@@ -242,11 +250,14 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=T_END)
     ap.add_argument("--no-clicks", action="store_true")
     ap.add_argument("--click-repeats", type=int, default=1)
+    ap.add_argument("--profile", nargs="*", default=[],
+                    help="stage profiles (`benchmarks.stage_profile --json`) to add")
     a = ap.parse_args(argv)
     data = measure(a.out, a.repeats, a.t_end, clicks=not a.no_clicks,
                    click_repeats=a.click_repeats,
                    log=lambda m: print(m, file=sys.stderr, flush=True))
     sec = rows(data)
+    sec["profiles"] = [_finite(json.loads(Path(f).read_text())) for f in a.profile]
     (Path(a.out) / "speed26-rows.json").write_text(json.dumps(sec, indent=1))
     # a bench.json of this section alone, for ``python -m mps report --adopt bench FILE``
     done = sorted((r for recs in data["runs"].values() for r in recs
