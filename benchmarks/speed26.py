@@ -206,13 +206,13 @@ def table(sec):
     lines = [f"Against the stepping frozen at {sec['frozen_commit']} (its code, run side by "
              "side, interleaved, best of the rounds; wall and CPU ms inside the step; the "
              "load is the 1-minute load average on this 2-core machine during the runs).",
-             "", "| variant | N | steps | ms/step | CPU ms/step | CG it/step | x frozen "
-             "(wall / CPU) | peak ratio | load |", "|---|---|---|---|---|---|---|---|---|"]
+             "", "| variant | N | steps | runs | ms/step | CPU ms/step | CG it/step | x frozen "
+             "(wall / CPU) | peak ratio | load |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sec["steps"]:
         sp = (f"{f(r.get('speedup_wall'))} / {f(r.get('speedup_cpu'))}"
               if r.get("speedup_wall") else "-")
         ld = "-" if not r.get("load_1min") else f"{r['load_1min'][0]:.1f}-{r['load_1min'][1]:.1f}"
-        lines.append(f"| {r['variant']} | {r['n_particles']} | {r['steps']} | "
+        lines.append(f"| {r['variant']} | {r['n_particles']} | {r['steps']} | {r['runs']} | "
                      f"{f(r['ms_per_step'], '.3f')} | {f(r['cpu_ms_per_step'], '.3f')} | "
                      f"{f(r['cg_per_step'])} | {sp} | {f(r['peak_ratio'], '.3f')} | {ld} |")
     if sec["clicks"]:
@@ -252,14 +252,20 @@ def main(argv=None):
     ap.add_argument("--click-repeats", type=int, default=1)
     ap.add_argument("--profile", nargs="*", default=[],
                     help="stage profiles (`benchmarks.stage_profile --json`) to add")
+    ap.add_argument("--render-only", action="store_true",
+                    help="no new runs: the rows of the runs already in OUT/speed26.json")
     a = ap.parse_args(argv)
-    data = measure(a.out, a.repeats, a.t_end, clicks=not a.no_clicks,
-                   click_repeats=a.click_repeats,
-                   log=lambda m: print(m, file=sys.stderr, flush=True))
+    if a.render_only:
+        data = _load(Path(a.out) / "speed26.json")
+    else:
+        data = measure(a.out, a.repeats, a.t_end, clicks=not a.no_clicks,
+                       click_repeats=a.click_repeats,
+                       log=lambda m: print(m, file=sys.stderr, flush=True))
     sec = rows(data)
     sec["profiles"] = [_finite(json.loads(Path(f).read_text())) for f in a.profile]
     (Path(a.out) / "speed26-rows.json").write_text(json.dumps(sec, indent=1))
     # a bench.json of this section alone, for ``python -m mps report --adopt bench FILE``
+    rounds = [r["round"] for recs in data["runs"].values() for r in recs if "round" in r]
     done = sorted((r for recs in data["runs"].values() for r in recs
                    if r.get("utc") and r.get("load_1min")), key=lambda r: r["utc"])
     machine = dict(cpus=os.cpu_count(),
@@ -269,7 +275,8 @@ def main(argv=None):
     (Path(a.out) / "bench-speed26.json").write_text(json.dumps(dict(
         mode="speed26", machine=machine, speed26=sec,
         command=f"python -m benchmarks.speed26 --repeats {a.repeats} --click-repeats "
-                f"{a.click_repeats} --t-end {a.t_end:g}"), indent=1))
+                f"{a.click_repeats} --t-end {a.t_end:g} ({max(rounds) + 1 if rounds else 0} "
+                f"round(s) of the variants done)"), indent=1))
     print(table(sec))
     return 0
 
