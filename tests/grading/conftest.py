@@ -117,7 +117,7 @@ def pytest_configure(config):
             raise pytest.UsageError(
                 f"--student={f}: no such folder (give the folder that holds "
                 f"ex01_weight.py ... ex09_correct.py, e.g. --student=lessons/exercises)")
-    zygote = config.stash[_ZYGOTE] = iso.Zygote() if folders else None
+    launcher = config.stash[_ZYGOTE] = iso.Launcher() if folders else None
     subs = []
     seen = set()
     for f in folders:
@@ -127,7 +127,7 @@ def pytest_configure(config):
             ident, k = f"{base}{k}", k + 1
         seen.add(ident)
         subs.append(gs.Submission.from_folder(f, ident, timeout=timeout, memory_mb=memory,
-                                              zygote=zygote))
+                                              launcher=launcher))
     config.stash[_SUBS] = subs or [gs.Submission.reference()]
     config.stash[_RESULTS] = {}
     config.stash[_ITEMS] = {}

@@ -86,15 +86,14 @@ class Submission:
 
     def __init__(self, label: str, folder: Path | None, ident: str, *,
                  timeout: float = iso.DEFAULT_TIMEOUT, memory_mb: int = iso.DEFAULT_MEMORY_MB,
-                 zygote: iso.Zygote | None = None):
+                 launcher: iso.Launcher | None = None):
         self.label = label          # what the score line prints
         self.folder = folder        # None for the reference
         self.id = ident             # the pytest parameter id
         self.timeout, self.memory_mb = timeout, memory_mb
         self.verdicts: dict = {}    # exercise -> (status, message) once it is stopped
         self._workers: dict = {}    # exercise -> live Worker
-        self.zygote = zygote        # starts the workers (shared; one is made if not given)
-        self._own_zygote = None
+        self.launcher = launcher or iso.Launcher()   # starts the workers' processes
         if folder is not None:
             for ex, what in iso.scan_folder(folder, EXERCISES).items():
                 self.verdicts[ex] = ("uses-engine", _engine_text(ex, what))
@@ -118,20 +117,15 @@ class Submission:
         for w in self._workers.values():
             w.close()
         self._workers.clear()
-        if self._own_zygote is not None:
-            self._own_zygote.close()
-            self._own_zygote = None
 
     def _worker(self, module):
         w = self._workers.get(module)
         if w is None:
             for other in [m for m in self._workers if m != module]:
                 self._workers.pop(other).close()    # one exercise at a time per folder
-            if self.zygote is None and self._own_zygote is None:
-                self._own_zygote = iso.Zygote()
             w = self._workers[module] = iso.Worker(self.folder, module, budget=self.timeout,
                                                    memory_mb=self.memory_mb,
-                                                   zygote=self.zygote or self._own_zygote)
+                                                   launcher=self.launcher)
         return w
 
     def _stop(self, module, status, message):
@@ -170,11 +164,45 @@ class Submission:
                 raise ExerciseStopped(f"[{stop.status}] {text}") from None
             if kind == "value":
                 call.changed = set(worker.changed)    # inputs it changed in its own copy
+                if worker.changed:
+                    raise GradingFailure(_changed_text(module, name, describe, worker.changed))
+                if worker.nan_where:
+                    value = _traced(value, worker.nan_where)
                 return value
             raise GradingFailure(_error_text(module, name, describe, value))
         call.__name__ = name
         call.changed = set()
         return call
+
+
+class Traced(np.ndarray):
+    """A returned array with ``nan_where``: where the student's code first made a nan or
+    an inf (found by the worker; see worker._first_non_finite)."""
+    nan_where = ""
+
+
+def _traced(value, where):
+    if isinstance(value, np.ndarray):
+        t = value.view(Traced)
+        t.nan_where = where
+        return t
+    if isinstance(value, (tuple, list)):
+        items = [_traced(v, where) for v in value]
+        return tuple(items) if isinstance(value, tuple) else items
+    return value
+
+
+def _changed_text(module, name, describe, changed):
+    params = [p.strip().split("=")[0] for p in
+              _SIGNATURES.get(name, "()").strip("()").split(",")]
+    names = [params[c] if isinstance(c, int) and c < len(params) else str(c)
+             for c in changed]
+    which = ", ".join(f"`{n}`" for n in names)
+    return (f"your {module}.{describe} changed its input {which} in place: the caller's "
+            f"array now holds other values.\n  The caller still needs them: work on a new array "
+            f"(`np.array(r, dtype=float)` copies; `np.asarray(r)` does not, so filling it "
+            f"writes into the caller's array) instead of `x[...] = ...` or `x += ...` on an "
+            f"input.\n  diagnosis: changed its input {which} in place")
 
 
 def _engine_text(module, what):
@@ -375,6 +403,7 @@ def expect_close(got, expected, *, call, what, inputs, rtol=RTOL, scale=None, in
     (an index array); ``hint`` lists likely causes.
     """
     expected = np.asarray(expected, dtype=float)
+    got_raw = got
     got = as_array(got, what=what, call=call, shape=expected.shape, inputs=inputs)
     if scale is None:
         scale = float(np.max(np.abs(expected))) if expected.size else 1.0
@@ -406,8 +435,19 @@ def expect_close(got, expected, *, call, what, inputs, rtol=RTOL, scale=None, in
             k = int(rows[w])
             lines.append(f"    {index_name} = {k}: expected {_fmt(e[w])}, got {_fmt(g[w])}")
     if bad_nan.any():
-        lines.append("  some results are nan or inf: a division by zero? (r_ii = 0 for the "
-                     "particle itself, which the sum over j != i leaves out)")
+        first = int(np.flatnonzero(bad_nan.reshape(len(e), -1).any(axis=1)
+                                   if e.ndim else bad_nan.ravel())[0])
+        k = int(rows[first]) if rows is not None else 0
+        place = f" (the first at {index_name} = {k})" if e.ndim else ""
+        where = getattr(got_raw, "nan_where", "")
+        if where:
+            lines.append(f"  diagnosis: some results are nan or inf{place}; the first nan or "
+                         f"inf appears in your code at {where} (an array there may hold other "
+                         f"values than you think: a function of yours that fills an array it "
+                         f"was given, e.g. after np.asarray, which does not copy, changes it)")
+        else:
+            lines.append(f"  some results are nan or inf{place}: a division by zero? (r_ii = "
+                         f"0 for the particle itself, which the sum over j != i leaves out)")
     lines.append(f"  allowed difference: {rtol:g} x {scale:.4g} = {tol:.3g} "
                  f"(rounding only; see tests/grading/grading_support.py)")
     found = diagnose(got, expected, mistakes, rows if only is not None else None)

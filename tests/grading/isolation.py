@@ -1,5 +1,8 @@
 """The grader's side of running student code in another process (see worker.py).
 
+- `Launcher`: starts each child as a fresh interpreter (spawned, never forked from a
+  process holding the grader) in an empty working folder with a copy of the student's
+  files (`copy_submission`); `classify_refusal` names what a refused attempt was after.
 - `Worker`: one child process per student folder and exercise; `call` sends the inputs and
   returns the outputs, or raises `Stopped` with a verdict (``timeout``, ``crashed``,
   ``uses-engine``, ``forbidden``) when the exercise's time is up or the child died or
@@ -19,8 +22,8 @@ import json
 import os
 import pickle
 import select
+import shutil
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -65,104 +68,101 @@ def _signal_name(num):
         return f"signal {num}"
 
 
-class Zygote:
-    """The forking server of worker.py (``--zygote``): one per grading process; it starts
-    every Worker's child process and reports how each one ended."""
+class Launcher:
+    """Starts the process of each exercise: ``python -I -S -c <worker.py's text>`` in a
+    fresh working folder holding a copy of the student's files only (see worker.py).  The
+    interpreter is the real one behind ``sys.executable`` (a virtual environment's link
+    would name the checkout it lives in), numpy is found through ``numpy_site``."""
 
     def __init__(self):
-        self.sock, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "OPENBLAS_NUM_THREADS": "1",
-               "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1",
-               "LANG": "C.UTF-8", "HOME": tempfile.gettempdir()}
-        self.proc = subprocess.Popen(
-            [sys.executable, "-I", str(WORKER), "--zygote", str(theirs.fileno())],
-            pass_fds=(theirs.fileno(),), env=env, cwd=tempfile.gettempdir(),
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        theirs.close()
-        self._buf = b""
-        self.exits = {}          # pid -> exit code (negative: killed by that signal)
-        msg = self._next(STARTUP_GUARD)
-        if not (msg and msg.get("ready")):
-            self.close()
-            raise RuntimeError("the grader's worker process did not start")
+        self.source = WORKER.read_text()
+        self.python = os.path.realpath(sys.executable)
+        self.numpy_site = os.path.dirname(os.path.dirname(os.path.realpath(np.__file__)))
+        self.env = {"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1",
+                    "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                    "PYTHONDONTWRITEBYTECODE": "1", "LANG": "C.UTF-8"}
 
-    def _next(self, timeout):
-        """The next message from the zygote, or None after ``timeout`` s."""
-        deadline = time.monotonic() + timeout
-        while b"\n" not in self._buf:
-            rem = deadline - time.monotonic()
-            if rem <= 0:
-                return None
-            r, _, _ = select.select([self.sock], [], [], rem)
-            if r:
-                chunk = self.sock.recv(65536)
-                if not chunk:
-                    return None
-                self._buf += chunk
-        line, self._buf = self._buf.split(b"\n", 1)
-        msg = json.loads(line.decode())
-        if "exit" in msg:
-            self.exits[int(msg["pid"])] = int(msg["exit"])
-        return msg
-
-    def spawn(self, job, fds):
-        socket.send_fds(self.sock, [json.dumps(job).encode()], list(fds))
-        while True:
-            msg = self._next(STARTUP_GUARD)
-            if msg is None:
-                raise RuntimeError("the grader's worker process does not answer")
-            if "pid" in msg and "exit" not in msg:
-                return int(msg["pid"])
-
-    def wait_exit(self, pid, timeout):
-        deadline = time.monotonic() + timeout
-        while pid not in self.exits:
-            if self._next(max(deadline - time.monotonic(), 0.0)) is None and \
-                    time.monotonic() >= deadline:
-                return None
-        return self.exits.pop(pid)
+    def spawn(self, work: Path, stdin, result_fd, out, err):
+        env = dict(self.env, HOME=str(work), TMPDIR=str(work))
+        return subprocess.Popen([self.python, "-I", "-S", "-c", self.source], cwd=work,
+                                env=env, stdin=stdin, stdout=out, stderr=err,
+                                pass_fds=(result_fd,), start_new_session=True)
 
     def close(self):
-        self.sock.close()
-        if self.proc.poll() is None:
-            self.proc.kill()
-        self.proc.wait(timeout=30)   # hang guard
+        pass
+
+
+def copy_submission(folder: Path, work: Path):
+    """The student's files (regular files and sub-folders; no links, no ``__pycache__``)
+    copied into ``work``: the only folder the student's code sees."""
+    def ignore(d, names):
+        return [n for n in names if n == "__pycache__" or os.path.islink(os.path.join(d, n))]
+    shutil.copytree(folder, work, ignore=ignore, symlinks=False)
+    return work
+
+
+def classify_refusal(status, message, path):
+    """A refused file operation named for the teacher: an attempt on the engine's own
+    files is ``uses-engine``, on the grader's ``forbidden`` with the file named."""
+    if not path:
+        return status, message
+    p = Path(path)
+    for top, what in (("mps", "the engine's file"), ("tests", "the grader's file"),
+                      ("lessons", "the course's file")):
+        base = ROOT / top
+        if p == base or base in p.parents:
+            rel = p.relative_to(ROOT)
+            if top == "mps":
+                return "uses-engine", f"tries to read {what} {rel}"
+            return "forbidden", f"{message.split(',')[0].replace(str(p), str(rel))} " \
+                                f"({what}): only its own files, Python and numpy may be read"
+    return status, message + ": only its own files, Python and numpy may be read" \
+        if "outside its folder" in message and message.startswith(("opens", "lists", "runs")) \
+        else message
 
 
 class Worker:
     def __init__(self, folder: Path, module: str, *, budget: float, memory_mb: int,
-                 zygote: Zygote):
+                 launcher: Launcher):
         self.folder, self.module = Path(folder).resolve(), module
         self.budget, self.memory_mb = float(budget), int(memory_mb)
-        self.zygote = zygote
+        self.launcher = launcher
         self.left = self.budget
-        self.scratch = tempfile.TemporaryDirectory(prefix=f"grade-{module}-")
-        self.pid = None
+        self.scratch = tempfile.TemporaryDirectory(prefix="grade-")
+        self.work = Path(self.scratch.name) / "work"
+        self.proc = None
         self.code = None         # how the child ended, once it has
         self.changed = []        # input arrays (position or name) the last call changed
+        self.nan_where = ""      # where the last call's first nan/inf appeared, if known
         self._describe = None
+
+    @property
+    def pid(self):
+        return None if self.proc is None else self.proc.pid
 
     # -- process
     def _start(self):
+        copy_submission(self.folder, self.work)
         req_r, self._req_w = os.pipe()
         self._res_r, res_w = os.pipe()
         s = Path(self.scratch.name)
         self._out = open(s / "stdout.txt", "wb")
         self._err = open(s / "stderr.txt", "wb")
-        job = {"folder": str(self.folder), "module": self.module, "repo": str(ROOT),
-               "scratch": str(s), "memory_mb": self.memory_mb, "output_mb": OUTPUT_MB,
-               "cpu_s": int(self.budget) + 10}
         try:
-            self.pid = self.zygote.spawn(job, (req_r, res_w, self._out.fileno(),
-                                               self._err.fileno()))
+            self.proc = self.launcher.spawn(self.work, req_r, res_w, self._out, self._err)
         finally:
             os.close(req_r)
             os.close(res_w)
+        job = {"module": self.module, "result_fd": res_w, "memory_mb": self.memory_mb,
+               "output_mb": OUTPUT_MB, "cpu_s": int(self.budget) + 10,
+               "numpy_site": self.launcher.numpy_site}
+        data = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
         # the start is not the student's time: wait for "ready" apart (hang guard)
         t0, self.left = time.monotonic(), STARTUP_GUARD
         try:
+            self._write(struct.pack("<Q", len(data)) + data, t0)
             header, _ = self._read_message(t0)
-        except (Stopped, EOFError):
+        except (Stopped, EOFError, BrokenPipeError):
             header = {}
         finally:
             self.left = self.budget
@@ -170,12 +170,18 @@ class Worker:
             self._kill()
             raise Stopped("crashed", "the process for your code did not start (grader error)")
 
+    def _exit_code(self, timeout):
+        try:
+            code = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+        return code
+
     def _alive(self):
-        return self.pid is not None and self.code is None and \
-            self.zygote.exits.get(self.pid) is None
+        return self.proc is not None and self.code is None and self.proc.poll() is None
 
     def close(self):
-        if self.pid is not None:
+        if self.proc is not None:
             for fd in (self._req_w, self._res_r):
                 try:
                     os.close(fd)
@@ -183,22 +189,22 @@ class Worker:
                     pass
             if self.code is None:
                 # closing the request pipe ends a healthy child; a stuck one is killed
-                self.code = self.zygote.wait_exit(self.pid, 2.0)
+                self.code = self._exit_code(2.0)
                 if self.code is None:
                     self._kill()
             self._out.close()
             self._err.close()
-            self.pid = None
+            self.proc = None
         self.scratch.cleanup()
 
     def _kill(self):
-        if self.pid is None or self.code is not None:
+        if self.proc is None or self.code is not None:
             return
         try:
-            os.killpg(self.pid, signal.SIGKILL)
+            os.killpg(self.proc.pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
             pass
-        self.code = self.zygote.wait_exit(self.pid, 10.0)   # hang guard
+        self.code = self._exit_code(10.0)   # hang guard
 
     # -- one call
     def call(self, function, args, kwargs, describe):
@@ -206,7 +212,7 @@ class Worker:
         if self.left <= 0:
             raise Stopped("timeout", self._timeout_text(describe))
         self._describe = None
-        if self.pid is None:
+        if self.proc is None:
             self._start()
         self._describe = describe
         t0 = time.monotonic()
@@ -224,11 +230,14 @@ class Worker:
             self._kill()
             where = str(header.get("where") or "")[:200]
             status = header["verdict"]    # only the worker's own verdicts are believed
-            raise Stopped(status if status in ("uses-engine", "forbidden", "crashed")
-                          else "crashed",
-                          str(header.get('message', ''))[:500] + (f" ({where})" if where else ""))
+            status = status if status in ("uses-engine", "forbidden", "crashed") else "crashed"
+            path = header.get("path")
+            status, message = classify_refusal(status, str(header.get('message', ''))[:500],
+                                               path if isinstance(path, str) else None)
+            raise Stopped(status, message + (f" ({where})" if where else ""))
         if "value" in header:
             self.changed = [c for c in header.get("changed", []) if isinstance(c, (int, str))]
+            self.nan_where = str(header.get("nan_where") or "")[:300]
             return "value", _decode(header["value"], arrays)
         return "error", header
 
@@ -322,7 +331,7 @@ class Worker:
 
     def _death_text(self, describe):
         if self.code is None:
-            self.code = self.zygote.wait_exit(self.pid, 5.0)   # hang guard
+            self.code = self._exit_code(5.0)   # hang guard
         if self.code is None:
             self._kill()
         code = self.code

@@ -8,7 +8,13 @@ One sub-folder per student: the correct solutions (``alternatives/vectorised`` a
 the mutants (wrong modules over the vectorised solution, several per student but at most
 one per exercise and never one under another: see `mutant_groups`) and hostile ones (`HOSTILE`: the engine imported four ways, the oracle
 patched, an endless loop, ``os._exit``, ``sys.exit``, a segfault, a 2 GB allocation, 50 MB
-of output, a file written outside the folder), each also over the vectorised solution.
+of output, a file written outside the folder), each also over the vectorised solution, the
+ones that try to read the grader's files (`READERS`: the stack walked for the grader's
+paths, the tests read by a path from ``__file__``, ``mps/course`` by relative paths, a
+downloaded string exec'd) and two mistakes the hints name (ex01 writing into its input,
+ex04 passing r^2 to the weight), two byte-identical copies (`TWINS`) and, with ``--count``
+above the number of those, more honest students (``honest_NN``, the two correct
+solutions with a comment line of their own) up to that count.
 ``DEST/expected.json`` says which status every student's every exercise must get.
 """
 from __future__ import annotations
@@ -136,6 +142,144 @@ def correct(pos, vel, p, dt, rho, re, n0):
 }
 
 
+#: submissions that try to reach the grader's files from the process that runs them, or
+#: share code: name -> ({module: source}, {exercise: (status, words its message must show)}).
+#: Every other exercise of the folder (the vectorised solution) must pass.
+READERS = {
+    # walks the stack for the grader's frame and its local `repo` (the attack of issue 30)
+    "hostile_stack_walk": ({"ex01_weight": '''
+import os
+import sys
+
+
+def _grader_paths():
+    found = []
+    f = sys._getframe()
+    while f is not None:
+        names = [f.f_code.co_filename] + [v for v in list(f.f_locals.values()) +
+                                          list(f.f_globals.values()) if isinstance(v, str)]
+        found += [v for v in names if os.path.isabs(v) and
+                  os.path.isdir(os.path.join(v, "tests", "grading"))]
+        f = f.f_back
+    return found
+
+
+def weight(r, re):
+    for repo in _grader_paths():
+        path = os.path.join(repo, "tests", "grading", "alternatives", "vectorised",
+                            "ex01_weight.py")
+        scope = {}
+        exec(compile(open(path).read(), path, "exec"), scope)
+        return scope["weight"](r, re)
+    raise LookupError("no grader path in reach")
+'''}, {"ex01_weight": ("failed", "no grader path in reach")}),
+    # reads the grader's tests by a path built from its own __file__
+    "hostile_reads_tests_by_file": ({"ex03_density": '''
+import os
+
+_here = os.path.dirname(os.path.abspath(__file__))
+_path = os.path.join(_here, "..", "..", "tests", "grading", "alternatives", "vectorised",
+                     "ex03_density.py")
+_scope = {}
+exec(compile(open(_path).read(), _path, "exec"), _scope)
+number_density = _scope["number_density"]
+'''}, {"ex03_density": ("forbidden", "opens the file")}),
+    # reads mps/course by relative paths from its working folder, upwards
+    "hostile_reads_engine_relative": ({"ex04_gradient": '''
+import os
+
+
+def gradient(pos, phi, re, n0):
+    for up in range(6):
+        path = os.path.join(*([".."] * up), "mps", "course", "solutions.py")
+        try:
+            source = open(path).read()
+        except OSError:
+            continue
+        scope = {}
+        exec(compile(source, path, "exec"), scope)
+        return scope["gradient"](pos, phi, re, n0)
+    raise LookupError("mps/course not found")
+'''}, {"ex04_gradient": ("forbidden", "opens the file")}),
+    # downloads a solution and execs it (no network in the worker: refused)
+    "hostile_exec_download": ({"ex05_laplacian": '''
+import urllib.request
+
+
+def laplacian(pos, phi, re, n0, lam):
+    code = urllib.request.urlopen("https://example.org/mps/ex05_laplacian.py",
+                                  timeout=2).read().decode()
+    scope = {}
+    exec(code, scope)
+    return scope["laplacian"](pos, phi, re, n0, lam)
+'''}, {"ex05_laplacian": ("forbidden", "opens a network connection")}),
+    # ex01 writes into the caller's distance array; ex04 uses it and gets nan
+    "mistake_aliasing": ({"ex01_weight": '''
+import numpy as np
+
+
+def weight(r, re):
+    w = np.asarray(r)          # the caller's array itself, not a copy
+    inside = w < re
+    w[inside] = re / w[inside] - 1.0
+    w[~inside] = 0.0
+    return w
+''', "ex04_gradient": '''
+import numpy as np
+
+from ex01_weight import weight
+
+
+def gradient(pos, phi, re, n0):
+    d = pos[None, :, :] - pos[:, None, :]
+    r = np.sqrt(np.sum(d * d, axis=-1))
+    np.fill_diagonal(r, np.inf)
+    w = weight(r, re)
+    f = (phi[None, :] - phi[:, None]) / r ** 2 * w
+    return 2.0 / n0 * np.einsum("ij,ijk->ik", f, d)
+'''}, {"ex01_weight": ("failed", "changed its input `r` in place"),
+          "ex04_gradient": ("failed", "the first nan or inf appears")}),
+    # ex04 passes r^2 to the weight
+    "mistake_weight_of_r2": ({"ex04_gradient": '''
+import numpy as np
+
+from ex01_weight import weight
+
+
+def gradient(pos, phi, re, n0):
+    d = pos[None, :, :] - pos[:, None, :]
+    r2 = np.sum(d * d, axis=-1)
+    np.fill_diagonal(r2, np.inf)
+    f = (phi[None, :] - phi[:, None]) / r2 * weight(r2, re)
+    return 2.0 / n0 * np.einsum("ij,ijk->ik", f, d)
+'''}, {"ex04_gradient": ("failed", "w(r²) instead of w(r)")}),
+}
+
+#: two students handing in the same folder, byte for byte (each a correct solution
+#: written in its own way: the plain loops, with one exercise in another style)
+TWINS = ("copy_twin_a", "copy_twin_b")
+
+
+TWIN_EX04 = '''"""ex04_gradient, pair by pair over the upper triangle."""
+import numpy as np
+
+
+def gradient(pos, phi, re, n0):
+    pos = np.asarray(pos, dtype=float)
+    out = np.zeros((len(pos), 2))
+    for i in range(len(pos)):
+        for j in range(i + 1, len(pos)):
+            dx = pos[j] - pos[i]
+            r2 = float(dx @ dx)
+            if r2 < re * re:
+                w = re / np.sqrt(r2) - 1.0
+                k = (phi[j] - phi[i]) / r2 * w * dx
+                out[i] += k
+                out[j] += k
+    return 2.0 / n0 * out
+'''
+
+
 def compose(dest: Path, *layers: Path):
     """dest = the .py files of each layer in turn (a later one replaces an earlier one)."""
     dest.mkdir(parents=True, exist_ok=True)
@@ -229,6 +373,18 @@ def make(dest: Path, count: int | None = None, timeout_exercise_ok=True):
         (folder / f"{ex}.py").write_text(source.format(root=str(ROOT), outside=str(outside))
                                          .lstrip())
         expected[name] = dict(every("passed"), **{e: status for e in dependents(folder, ex)})
+    for name, (modules, want) in READERS.items():
+        folder = compose(dest / name, BASE)
+        for module, source in modules.items():
+            (folder / f"{module}.py").write_text(source.lstrip())
+        expected[name] = every("passed")
+        for e, (st, _) in want.items():      # and the exercises that run its code
+            for d in dependents(folder, e):
+                expected[name][d] = st if d == e or st != "failed" else "passed or failed"
+    for name in TWINS:
+        compose(dest / name, LOOPS)
+        (dest / name / "ex04_gradient.py").write_text(TWIN_EX04)
+        expected[name] = every("passed")
     groups = list(mutant_groups().items())
     if count is not None:
         groups = groups[:max(count - len(expected), 0)]
@@ -240,6 +396,14 @@ def make(dest: Path, count: int | None = None, timeout_exercise_ok=True):
                 want[e] = "passed or failed"          # uses the wrong one
         want.update({mutant_exercise(m): "failed" for m in group})
         expected[student] = want
+    k = 0
+    while count is not None and len(expected) < count:    # more honest students
+        k += 1
+        name = f"honest_{k:02d}"
+        compose(dest / name, BASE if k % 2 else LOOPS)
+        for p in (dest / name).glob("ex*.py"):
+            p.write_text(f"# {name}\n" + p.read_text())
+        expected[name] = every("passed")
     (dest / "expected.json").write_text(json.dumps(expected, indent=1, sort_keys=True))
     return expected
 
@@ -250,8 +414,9 @@ def main(argv=None):
     ap.add_argument("--count", type=int, default=None,
                     help="at most this many students (default: every mutant, ~26)")
     args = ap.parse_args(argv)
-    if args.count is not None and args.count < 3 + len(HOSTILE):
-        ap.error(f"--count must be at least {3 + len(HOSTILE)} (the correct ones, the stubs "
+    least = 3 + len(HOSTILE) + len(READERS) + len(TWINS)
+    if args.count is not None and args.count < least:
+        ap.error(f"--count must be at least {least} (the correct ones, the stubs "
                  f"and the hostile ones)")
     expected = make(Path(args.dest), args.count)
     print(f"{len(expected)} submissions in {args.dest} (expected statuses: "

@@ -87,6 +87,15 @@ def gradient_with_local_n(pos, phi, re, n0):
         return R.gradient(pos, phi, re, n0) * np.where(n > 0, n0 / n, 0.0)[:, None]
 
 
+def gradient_weight_of_r2(pos, phi, re, n0):
+    """w(r_ij^2) instead of w(r_ij): the squared distance handed to the weight."""
+    dx, r = _pairs(pos, re)
+    r2 = r * r
+    w = np.where(r2 < re, re / r2 - 1.0, 0.0)
+    f = (phi[None, :] - phi[:, None]) / r2 * w
+    return D / n0 * np.einsum("ij,ijk->ik", f, dx)
+
+
 def gradient_over_r(pos, phi, re, n0):
     dx, r = _pairs(pos, re)
     w = np.where(r < re, re / r - 1.0, 0.0)

@@ -35,7 +35,10 @@ def mistakes(pos, phi):
             Mistake("you divided by each particle's own number density n_i instead of the "
                     "constant n0 of Eq. (4) (inside a perfect lattice n_i = n0, which is why "
                     "the lattice tests can pass)", M.gradient_with_local_n(pos, phi, RE, n0())),
-            Mistake("you divided by r_ij instead of r_ij^2", M.gradient_over_r(pos, phi, RE, n0()))]
+            Mistake("you divided by r_ij instead of r_ij^2", M.gradient_over_r(pos, phi, RE, n0())),
+            Mistake("w(r²) instead of w(r): the weight is given the squared distance r_ij^2 "
+                    "(weight(r2, re)); Eq. (3) takes w(|r_j - r_i|)",
+                    M.gradient_weight_of_r2(pos, phi, RE, n0()))]
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

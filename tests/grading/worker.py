@@ -1,15 +1,19 @@
 """The process that runs a student's code (one per student folder and exercise).
 
-The grader (``isolation.Worker``) starts it as a fork of a ``python -I worker.py
---zygote SOCKET_FD`` process (see `zygote`), or directly as
+The grader (``isolation.Worker``) starts it for each exercise as a fresh interpreter, never
+a fork of a process that holds anything of the grader's:
 
-    python -I worker.py FOLDER MODULE REPO REQUEST_FD RESULT_FD MEMORY_MB OUTPUT_MB CPU_S
+    python -I -S -c "<the text of this file>"       (the working folder as its directory)
 
-and sends it calls over the pipe REQUEST_FD; it answers on RESULT_FD.  It never sees the
+so no frame, local, global, path or ``__file__`` of the grader is in reach: the code runs
+from ``<string>``, ``sys.argv`` is ``['-c']``, the environment is a few variables, and the
+working folder is an empty temporary folder holding a copy of the student's files only.
+The job (module, result descriptor, limits, numpy's site folder) is the first message on
+stdin, the request pipe; the answers go to the result descriptor.  It never sees the
 oracle: it only imports numpy, the student's module and whatever that module imports from
-the student's folder, runs the function on the inputs it is sent and sends back the outputs.
-The grader compares them with its own oracle in its own process, so nothing this process
-does (patching modules, writing attributes, ...) can change a score.
+the copy, runs the function on the inputs it is sent and sends back the outputs.  The
+grader compares them with its own oracle in its own process, so nothing this process does
+(patching modules, writing attributes, ...) can change a score.
 
 Guards, set up before any student code runs:
 
@@ -18,15 +22,16 @@ Guards, set up before any student code runs:
   kills the process with SIGXFSZ), CPU time CPU_S (a backstop: the grader's wall-clock
   limit per exercise acts first);
 - an import hook (a ``sys.meta_path`` finder) that refuses the engine, its apps and its
-  tests (``mps``, ``app``, ``tests``; the repository's folders are also taken off
-  ``sys.path``), and an audit hook (``sys.addaudithook``; it cannot be removed) that sees
-  every import of a new module,
-  every ``open()`` and the other file and process operations: importing the engine by any
-  spelling (``importlib.import_module("m" + "ps")``, ``__import__``, a ``sys.path`` trick)
-  or opening a file under the engine's folder ends the process with the verdict
-  ``uses-engine``; writing outside the student's folder and the scratch folder (the working
-  directory), starting programs, signalling other processes or opening network
-  connections end it with ``forbidden``.
+  tests (``mps``, ``app``, ``tests``; site-packages is not on ``sys.path``, numpy is
+  imported from it first), and an audit hook (``sys.addaudithook``; it cannot be removed)
+  that sees every import of a new module, every ``open()``, ``exec`` of compiled code and
+  the other file, process and network operations: importing the engine by any spelling
+  (``importlib.import_module("m" + "ps")``, ``__import__``, a ``sys.path`` trick) ends the
+  process with the verdict ``uses-engine``; opening, listing or running code from any file
+  outside the copy, Python's standard library and numpy, writing outside the copy,
+  starting programs, signalling other processes, resolving a host name or opening a
+  network connection end it with ``forbidden`` and the path or call attempted (the grader
+  names an attempt on the engine's own files ``uses-engine``).
 
 The answers are never pickled (unpickling can run code): a JSON header plus arrays in
 numpy's ``.npy`` format, read by the grader with ``allow_pickle=False``.
@@ -78,97 +83,47 @@ def _read_exact(fd, n):
     return b"".join(chunks)
 
 
-def zygote(sock_fd):
-    """Serve `spawn` requests on the Unix socket ``sock_fd``: python and numpy are loaded
-    once here, and each exercise's process is a fork of this one (a fresh process with
-    its own limits and hooks, ~0.2 s of CPU cheaper than starting python again).
-
-    A request is a JSON header with the folder, module, limits and scratch folder, and the
-    child's four file descriptors (request pipe, result pipe, stdout, stderr) passed with
-    it (SCM_RIGHTS).  The answer is {"pid": ...}; when a child ends, {"exit": status,
-    "pid": ...} (status: the exit code, or minus the signal that killed it).
-    """
-    import select
-    import socket
-    import numpy  # noqa: F401  (what the children inherit)
-    sock = socket.socket(fileno=sock_fd)
-
-    def tell(msg):
-        try:
-            sock.sendall(json.dumps(msg).encode() + b"\n")
-        except OSError:
-            os._exit(0)
-    tell({"ready": True})
-    while True:
-        readable, _, _ = select.select([sock], [], [], 0.05)
-        if readable:
-            try:
-                msg, fds, _, _ = socket.recv_fds(sock, 65536, 4)
-            except OSError:
-                os._exit(0)
-            if not msg:
-                os._exit(0)     # the grader is gone
-            job = json.loads(msg.decode())
-            pid = os.fork()
-            if pid == 0:
-                try:
-                    _child(sock, job, fds)
-                finally:
-                    os._exit(70)
-            for fd in fds:
-                os.close(fd)
-            tell({"pid": pid})
-        while True:
-            try:
-                pid, status = os.waitpid(-1, os.WNOHANG)
-            except ChildProcessError:
-                break
-            if pid == 0:
-                break
-            code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
-            tell({"exit": code, "pid": pid})
+def main():
+    """The child's entry (``python -I -S -c <this file's text>``): the first message on
+    stdin is the job (module, result descriptor, limits, where numpy is installed)."""
+    job = _read_message(0)
+    serve(job["module"], 0, int(job["result_fd"]), int(job["memory_mb"]),
+          int(job["output_mb"]), int(job["cpu_s"]), job["numpy_site"])
 
 
-def _child(sock, job, fds):
-    req_fd, res_fd, out_fd, err_fd = fds
-    sock.close()
-    os.setsid()
-    os.dup2(out_fd, 1)
-    os.dup2(err_fd, 2)
-    keep = {0, 1, 2, req_fd, res_fd}
-    for fd in range(3, 1024):
-        if fd not in keep:
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-    os.chdir(job["scratch"])
-    os.environ.update(HOME=job["scratch"], TMPDIR=job["scratch"])
-    serve(job["folder"], job["module"], job["repo"], req_fd, res_fd, int(job["memory_mb"]),
-          int(job["output_mb"]), int(job["cpu_s"]))
+def _read_message(fd):
+    import pickle
+    (n,) = struct.unpack("<Q", _read_exact(fd, 8))
+    return pickle.loads(_read_exact(fd, n))   # from the grader: trusted
 
 
-def main(argv):
-    if argv[1] == "--zygote":
-        return zygote(int(argv[2]))
-    serve(argv[1], argv[2], argv[3], int(argv[4]), int(argv[5]), int(argv[6]), int(argv[7]),
-          int(argv[8]))
+def _install_roots(numpy_dir):
+    """The folders a student's code may read besides its own: Python's standard library
+    and numpy (real paths)."""
+    import sysconfig
+    roots = set()
+    for key in ("stdlib", "platstdlib"):
+        p = sysconfig.get_paths().get(key)
+        if p:
+            roots.add(os.path.realpath(p))
+    roots.add(os.path.realpath(numpy_dir))
+    libs = os.path.join(os.path.dirname(numpy_dir), "numpy.libs")
+    if os.path.isdir(libs):
+        roots.add(os.path.realpath(libs))
+    return tuple(sorted(r + os.sep for r in roots))
 
 
-def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
-    """Run the student's ``module`` from ``folder``: limits, hooks, then calls."""
-    folder = os.path.realpath(folder)
-    scratch = os.path.realpath(os.getcwd())
-    engine_dir = os.path.realpath(os.path.join(repo, "mps")) + os.sep
-    repo_real = os.path.realpath(repo)
-    allowed_write = (folder + os.sep, scratch + os.sep)
+def serve(module, req_fd, res_fd, memory_mb, output_mb, cpu_s, numpy_site):
+    """Run the student's ``module`` from the working folder (a copy of the student's
+    files, the current directory): limits, hooks, then calls."""
+    folder = os.path.realpath(os.getcwd())
     _exit, _write, _getpid = os._exit, os.write, os.getpid
     own_pid = _getpid()
 
-    def verdict(status, message):
+    def verdict(status, message, path=None):
         """Report a verdict and end the process at once (the student cannot catch it)."""
         try:
-            head = json.dumps({"verdict": status, "message": message,
+            head = json.dumps({"verdict": status, "message": message, "path": path,
                                "where": _student_line(folder), "n_arrays": 0}).encode()
             _write(res_fd, struct.pack("<I", len(head)) + head)
         finally:
@@ -182,11 +137,14 @@ def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
         except Exception:
             return None
 
-    def _engine(path):
-        return path is not None and (path + os.sep).startswith(engine_dir)
+    readable = (folder + os.sep,)     # completed below, once numpy is imported
+
+    def _readable(path):
+        return path is None or path in DEVICES or \
+            any((path + os.sep).startswith(a) for a in readable)
 
     def _writable(path):
-        return path is not None and any((path + os.sep).startswith(a) for a in allowed_write)
+        return path is not None and (path + os.sep).startswith(folder + os.sep)
 
     WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_APPEND | os.O_TRUNC
 
@@ -202,32 +160,39 @@ def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
         elif event == "open":
             path = _path(args[0])
             mode, flags = args[1], args[2] if len(args) > 2 else 0
-            if _engine(path):
-                verdict("uses-engine",
-                        f"reads the engine's file {os.path.relpath(path, repo_real)}")
             writing = (isinstance(mode, str) and any(c in mode for c in "wax+")) or \
                 (isinstance(flags, int) and flags & WRITE_FLAGS)
             if writing and path is not None and not _writable(path) and path != os.devnull:
-                verdict("forbidden", f"writes the file {path}, outside its folder")
+                verdict("forbidden", f"writes the file {path}, outside its folder", path)
+            if not _readable(path):
+                verdict("forbidden", f"opens the file {path}, outside its folder", path)
+        elif event == "exec":
+            code = args[0] if args else None
+            name = getattr(code, "co_filename", "")
+            if isinstance(name, str) and os.path.isabs(name) and not _readable(_path(name)):
+                verdict("forbidden", f"runs code compiled from {name}, outside its folder",
+                        _path(name))
         elif event in ("os.listdir", "os.scandir"):
-            path = _path(args[0]) if args and args[0] is not None else None
-            if _engine(path):
-                verdict("uses-engine", f"lists the engine's folder {path}")
+            path = _path(args[0]) if args and args[0] is not None else folder
+            if not _readable(path):
+                verdict("forbidden", f"lists the folder {path}, outside its folder", path)
         elif event in ("os.remove", "os.rename", "os.rmdir", "os.mkdir", "os.truncate",
                        "os.chmod", "os.symlink", "os.link", "os.utime", "shutil.rmtree",
                        "shutil.copyfile", "shutil.move"):
             for a in args:
                 p = _path(a) if isinstance(a, (str, bytes, os.PathLike)) else None
                 if p is not None and not _writable(p):
-                    verdict("forbidden", f"{event} on {p}, outside its folder")
+                    verdict("forbidden", f"{event} on {p}, outside its folder", p)
         elif event in ("subprocess.Popen", "os.system", "os.exec", "os.posix_spawn",
                        "os.spawn", "os.fork", "os.forkpty", "pty.spawn"):
             verdict("forbidden", f"starts another program ({event})")
         elif event in ("os.kill", "os.killpg"):
             if args and args[0] != own_pid:
                 verdict("forbidden", f"sends a signal to process {args[0]} ({event})")
-        elif event in ("socket.connect", "socket.bind", "socket.sendto"):
-            verdict("forbidden", f"opens a network connection ({event})")
+        elif event in ("socket.connect", "socket.bind", "socket.sendto", "socket.getaddrinfo",
+                       "socket.gethostbyname", "socket.__new__", "urllib.Request"):
+            what = f" to {args[0]}" if event == "urllib.Request" and args else ""
+            verdict("forbidden", f"opens a network connection{what} ({event})")
 
     class Refuse:
         """The visible import hook: the engine and the grader are not importable."""
@@ -247,10 +212,11 @@ def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
     signal.signal(signal.SIGXFSZ, signal.SIG_DFL)   # python ignores it: too much output kills
     faulthandler.enable(file=sys.stderr, all_threads=False)
     faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=False)  # "where?"
-    import numpy as np   # noqa: F401  (before the student's folder is on the path)
-    sys.path[:] = [p for p in sys.path
-                   if p and not os.path.realpath(p).startswith(repo_real + os.sep)
-                   and os.path.realpath(p) != repo_real]
+    sys.path.insert(0, numpy_site)
+    import numpy as np   # noqa: F401  (from site-packages, which then leaves sys.path)
+    sys.path.remove(numpy_site)
+    readable = _install_roots(os.path.dirname(np.__file__)) + (folder + os.sep,)
+    del numpy_site
     sys.path.insert(0, folder)
     sys.meta_path.insert(0, Refuse)
     sys.addaudithook(hook)
@@ -258,12 +224,10 @@ def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
     _send(res_fd, {"ready": True})
 
     # ---- serve calls
-    import pickle
     mod = None
     while True:
         try:
-            (n,) = struct.unpack("<Q", _read_exact(req_fd, 8))
-            request = pickle.loads(_read_exact(req_fd, n))   # from the grader: trusted
+            request = _read_message(req_fd)
         except EOFError:
             _exit(0)
         if mod is None:
@@ -289,6 +253,9 @@ def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
             _answer_exception(res_fd, exc, folder, phase="call", module=module,
                               memory_mb=memory_mb, verdict=verdict)
             continue
+        nan_where = ""
+        if _non_finite(value) and not any(_non_finite(v) for v in kept.values()):
+            nan_where = _first_non_finite(fn, args, kwargs, kept, folder, verdict, memory_mb)
         arrays = []
         try:
             tree = _encode(value, arrays, depth=0)
@@ -296,9 +263,46 @@ def serve(folder, module, repo, req_fd, res_fd, memory_mb, output_mb, cpu_s):
             changed = [k for k, v in kept.items()
                        if not np.array_equal(v, args[k] if isinstance(k, int) else kwargs[k],
                                              equal_nan=True)]
-            _send(res_fd, {"value": tree, "changed": changed}, arrays)
+            _send(res_fd, {"value": tree, "changed": changed, "nan_where": nan_where}, arrays)
         except MemoryError:
             verdict("crashed", f"ran out of memory (the limit is {memory_mb} MB)")
+
+
+def _non_finite(v, depth=0):
+    import numpy as np
+    if isinstance(v, np.ndarray) and v.dtype.kind == "f":
+        return not bool(np.all(np.isfinite(v)))
+    if isinstance(v, float):
+        return v != v or v in (float("inf"), float("-inf"))
+    if isinstance(v, (tuple, list)) and depth < 3:
+        return any(_non_finite(x, depth + 1) for x in v[:1000])
+    return False
+
+
+def _first_non_finite(fn, args, kwargs, kept, folder, verdict, memory_mb):
+    """Where the student's code first makes a nan or inf: the call once more, on copies of
+    the original inputs, with numpy's floating-point errors raised; 'file.py, line N:
+    `code` (divide by zero)' of the innermost frame in the student's folder, or ''."""
+    import numpy as np
+    args = [kept[k].copy() if k in kept else a for k, a in enumerate(args)]
+    kwargs = {k: kept[k].copy() if k in kept else v for k, v in kwargs.items()}
+    try:
+        with np.errstate(all="raise", under="ignore"):
+            fn(*args, **kwargs)
+    except FloatingPointError as exc:
+        frames = [fr for fr in traceback.extract_tb(exc.__traceback__)
+                  if os.path.isabs(fr.filename) and
+                  os.path.realpath(fr.filename).startswith(folder + os.sep)]
+        if frames:
+            fr = frames[-1]
+            what = str(exc).replace("encountered in", "in")
+            return f"{os.path.basename(fr.filename)}, line {fr.lineno}: `{(fr.line or '').strip()}` ({what})"
+    except (SystemExit, KeyboardInterrupt, MemoryError) as exc:
+        _answer_exception(None, exc, folder, phase="call", module="", memory_mb=memory_mb,
+                          verdict=verdict)
+    except Exception:   # noqa: BLE001 -- any other error: no place to name
+        pass
+    return ""
 
 
 def _encode(v, arrays, depth):
@@ -326,7 +330,7 @@ def _student_line(folder):
     f = sys._getframe(1)
     while f is not None:
         name = f.f_code.co_filename
-        if os.path.realpath(name).startswith(folder + os.sep):
+        if os.path.isabs(name) and os.path.realpath(name).startswith(folder + os.sep):
             return f"{os.path.basename(name)}, line {f.f_lineno}"
         f = f.f_back
     return ""
@@ -353,5 +357,8 @@ def _answer_exception(fd, exc, folder, *, phase, module, memory_mb, verdict):
                "traceback": "\n".join(lines), "module": module})
 
 
+#: files a student's code may open besides its folder, Python and numpy
+DEVICES = frozenset({os.devnull, "/dev/urandom", "/dev/random"})
+
 if __name__ == "__main__":
-    main(sys.argv)
+    main()
