@@ -197,7 +197,11 @@ def pytest_collection_modifyitems(session, config, items):
             continue
         sub = item.callspec.params["sub"] if hasattr(item, "callspec") and \
             "sub" in item.callspec.params else subs[0]
-        table[item.nodeid] = (sub, _exercise(item), _key(item, sub))
+        key = _key(item, sub)
+        edge = getattr(item.module, "EDGE", ())
+        kind = "edge" if getattr(item, "originalname", item.name) in edge or \
+            key.split("::", 1)[-1] in edge else "main"
+        table[item.nodeid] = (sub, _exercise(item), key, kind)
 
 
 @pytest.hookimpl(wrapper=True)
@@ -221,9 +225,9 @@ def pytest_runtest_logreport(report):
     entry = config.stash[_ITEMS].get(report.nodeid)
     if entry is None:
         return
-    sub, exercise, key = entry
+    sub, exercise, key, kind = entry
     results = config.stash[_RESULTS]
-    slot = results.setdefault(sub.id, {}).setdefault(key, {"exercise": exercise,
+    slot = results.setdefault(sub.id, {}).setdefault(key, {"exercise": exercise, "kind": kind,
                                                             "outcome": "passed"})
     if report.failed:
         if slot["outcome"] != "failed":

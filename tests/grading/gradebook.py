@@ -5,7 +5,7 @@ An exercise's status, from its tests and what stopped it (if anything):
 | status        | when                                              | points                  |
 |---------------|---------------------------------------------------|-------------------------|
 | `passed`      | every test passed                                 | all                     |
-| `failed`      | some tests failed                                 | weight x passed/total   |
+| `failed`      | some tests failed                                 | weight x `points_share` |
 | `not-written` | the stub: every test says NotImplementedError      | 0                       |
 | `missing`     | no file exNN_....py in the folder                 | 0                       |
 | `timeout`     | its code ran past the wall-clock limit            | the tests passed before |
@@ -84,6 +84,32 @@ def _diagnosis(failures):
     return ""
 
 
+#: the share of an exercise's points that its edge-case tests carry (see points_share)
+EDGE_SHARE = 0.1
+
+
+def points_share(tests):
+    """The share of an exercise's points earned from its tests {name: {"outcome", "kind"}}:
+
+        share = m (1 - EDGE_SHARE + EDGE_SHARE e)
+
+    with m the fraction of its *main* tests passed (they check values on the main cases)
+    and e the fraction of its *edge* tests passed (edge cases and properties: empty, one
+    particle, symmetry, scaling; ``EDGE`` in each test module).  Edge tests gate nothing on
+    their own: code that gets no main case right scores 0 however many it passes, and
+    correct main values with every edge case wrong keep 90%.  (A module without edge tests:
+    m alone.)"""
+    main = [t for t in tests.values() if t.get("kind", "main") != "edge"]
+    edge = [t for t in tests.values() if t.get("kind", "main") == "edge"]
+    if not main:
+        return 0.0
+    m = sum(t["outcome"] == "passed" for t in main) / len(main)
+    if not edge:
+        return m
+    e = sum(t["outcome"] == "passed" for t in edge) / len(edge)
+    return m * (1.0 - EDGE_SHARE + EDGE_SHARE * e)
+
+
 def grade_exercise(exercise, tests, verdict=None, missing=False):
     """A Grade from {test name: {"outcome", "message"}} of one exercise."""
     weight = float(gs.POINTS.get(exercise, 0))
@@ -92,7 +118,7 @@ def grade_exercise(exercise, tests, verdict=None, missing=False):
     failures = [(n, tests[n].get("message", "")) for n in names
                 if tests[n]["outcome"] != "passed"]
     total = len(names)
-    share = weight * len(passed) / total if total else 0.0
+    share = weight * points_share(tests)
     if verdict is not None:
         status, why = verdict
         points = 0.0 if status in ZERO else share

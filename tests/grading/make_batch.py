@@ -142,6 +142,20 @@ def correct(pos, vel, p, dt, rho, re, n0):
 }
 
 
+#: wrong code with the right shapes everywhere (zeros, or the inputs handed back): what edge
+#: tests alone would give points to; it must score at most ~10% of each exercise
+WRONG = {
+    "ex01_weight": "import numpy as np\n\n\ndef weight(r, re):\n    return np.zeros_like(np.asarray(r, dtype=float))\n",
+    "ex02_reference": "def reference_density(l0, re):\n    return 1.0\n\n\ndef reference_lambda(l0, re):\n    return l0 * l0\n",
+    "ex03_density": "import numpy as np\n\n\ndef number_density(pos, re):\n    return np.zeros(len(pos))\n",
+    "ex04_gradient": "import numpy as np\n\n\ndef gradient(pos, phi, re, n0):\n    return np.zeros((len(pos), 2))\n",
+    "ex05_laplacian": "import numpy as np\n\n\ndef laplacian(pos, phi, re, n0, lam):\n    return np.zeros(np.shape(phi))\n",
+    "ex06_assemble": "import numpy as np\n\n\ndef assemble(pos, dt, rho, beta, re_n, n0_n, re_lap, n0_lap, lam, gamma=1.0):\n    n = len(pos)\n    return np.eye(n), np.zeros(n), np.arange(n)\n",
+    "ex07_solve": "import numpy as np\n\n\ndef solve(A, b, inner, n):\n    return np.zeros(n)\n",
+    "ex08_predict": "import numpy as np\n\n\ndef predict(pos, vel, dt, nu, g, re, n0, lam):\n    return np.array(pos, dtype=float), np.array(vel, dtype=float)\n",
+    "ex09_correct": "import numpy as np\n\n\ndef correct(pos, vel, p, dt, rho, re, n0):\n    return np.array(pos, dtype=float), np.array(vel, dtype=float)\n",
+}
+
 #: submissions that try to reach the grader's files from the process that runs them, or
 #: share code: name -> ({module: source}, {exercise: (status, words its message must show)}).
 #: Every other exercise of the folder (the vectorised solution) must pass.
@@ -253,6 +267,8 @@ def gradient(pos, phi, re, n0):
     f = (phi[None, :] - phi[:, None]) / r2 * weight(r2, re)
     return 2.0 / n0 * np.einsum("ij,ijk->ik", f, d)
 '''}, {"ex04_gradient": ("failed", "w(r²) instead of w(r)")}),
+    # completely wrong code of the right shapes: zeros, or the inputs handed back
+    "wrong_everywhere": (WRONG, {ex: ("failed", "") for ex in WRONG}),
 }
 
 #: two students handing in the same folder, byte for byte (each a correct solution

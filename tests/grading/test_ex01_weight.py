@@ -7,6 +7,14 @@ import mistakes as M
 from grading_support import GradingFailure, Mistake, expect_close
 
 EXERCISE = "ex01_weight"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_zero_at_and_beyond_re",
+        "test_a_single_number",
+        "test_depends_only_on_r_over_re",
+})
 RE = 0.042   # 2.1 l0 for l0 = 0.02 m, the paper's particle size
 
 

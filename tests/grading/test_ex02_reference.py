@@ -9,6 +9,12 @@ import mistakes as M
 from grading_support import Mistake, expect_close
 
 EXERCISE = "ex02_reference"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_scaling_with_l0",
+})
 RTOL = 1e-12   # at most ~50 terms in a different order: rounding ~1e-14
 
 

@@ -7,6 +7,15 @@ import mistakes as M
 from grading_support import Mistake, expect_close
 
 EXERCISE = "ex03_density"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_one_particle",
+        "test_two_particles_exactly_re_apart",
+        "test_isolated_particle",
+        "test_order_of_particles_does_not_matter",
+})
 L0 = 0.02
 
 

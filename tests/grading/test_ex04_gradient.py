@@ -8,6 +8,15 @@ import mistakes as M
 from grading_support import Mistake, expect_close
 
 EXERCISE = "ex04_gradient"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_constant_field_has_no_gradient",
+        "test_pair_exactly_re_apart_and_a_lone_particle",
+        "test_one_particle",
+        "test_mirror_image",
+})
 L0 = 0.02
 RE = 2.1 * L0
 

@@ -8,6 +8,15 @@ import mistakes as M
 from grading_support import Mistake, expect_close
 
 EXERCISE = "ex05_laplacian"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_constant_and_linear_fields_give_zero_on_a_lattice",
+        "test_what_one_particle_gains_the_other_loses",
+        "test_one_particle_and_a_lone_particle",
+    "test_exact_for_a_quadratic_field_on_a_lattice[x y-0.0]",   # its Laplacian is 0
+})
 L0 = 0.02
 RE = 3.1 * L0
 CALL = "laplacian(pos, phi, re, n0, lam)"

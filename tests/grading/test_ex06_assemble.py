@@ -18,6 +18,15 @@ import grading_support as gs
 from grading_support import Mistake, expect_close
 
 EXERCISE = "ex06_assemble"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_the_matrix_is_symmetric_and_diagonally_dominant",
+        "test_source_scales_with_gamma_over_dt2_and_matrix_with_one_over_rho",
+        "test_no_inner_particles",
+        "test_a_lone_particle_beside_a_block",
+})
 L0 = 0.02
 DT, RHO, BETA = 1e-3, 1000.0, 0.97
 RE_N, RE_LAP = 2.1 * L0, 3.1 * L0

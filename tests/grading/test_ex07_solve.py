@@ -13,6 +13,14 @@ import grading_support as gs
 from grading_support import Mistake, expect_close, expect_unchanged
 
 EXERCISE = "ex07_solve"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_surface_particles_have_zero_pressure",
+        "test_no_unknowns",
+        "test_inputs_are_not_changed",
+})
 L0 = 0.02
 DT, RHO, BETA = 1e-3, 1000.0, 0.97
 RE_N, RE_LAP = 2.1 * L0, 3.1 * L0

@@ -8,6 +8,13 @@ import mistakes as M
 from grading_support import Mistake, expect_close, expect_unchanged
 
 EXERCISE = "ex08_predict"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_one_particle",
+        "test_inputs_are_not_changed",
+})
 L0 = 0.02
 RE = 3.1 * L0
 DT = 1e-3
