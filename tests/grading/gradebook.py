@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import grading_support as gs
+import similarity
 
 GRADING = Path(__file__).resolve().parent
 ROOT = GRADING.parents[1]
@@ -210,6 +211,7 @@ class Batch:
         self.details = {}        # student -> the student's JSON report
         self._broken = {}
         self.wall = None
+        self.similar = []        # [(exercise, student_a, student_b, similarity, kind)]
         self._lock = threading.Lock()
 
     def students(self):
@@ -232,6 +234,12 @@ class Batch:
             for fut in as_completed(futures):
                 student = futures[fut]
                 self._record(student.name, fut.result(), feedback)
+        # copies flagged: points unchanged, the teacher decides
+        self.similar = similarity.class_report({s.name: s for s in students},
+                                               gs.EXERCISES, stubs=ROOT / "lessons" / "exercises")
+        similarity.write_csv(self.similar, self.gradebook.parent / "similarity.csv")
+        (self.gradebook.parent / "summary.md").write_text(summary_markdown(
+            self.results, self.similar, gradebook=self.gradebook.name))
         self.wall = time.monotonic() - t0
 
     def _grade_one(self, student: Path):
@@ -288,6 +296,7 @@ class Batch:
     def summary_lines(self):
         if not self.results:
             return []
+        pairs = flagged_pairs(self.similar)
         counts = Counter(g["status"] for gr in self.results.values() for g in gr.values())
         lines = [f"MPS gradebook: {len(self.results)} students graded into {self.gradebook}"
                  + (f" in {self.wall:.1f} s" if self.wall is not None else "")
@@ -301,4 +310,68 @@ class Batch:
             most = sum(g["max_points"] for g in gr.values())
             odd = [f"{ex} {g['status']}" for ex, g in gr.items() if g["status"] != "passed"]
             lines.append(f"  {student:<32} {got:>6g} / {most:g}   " + ", ".join(odd))
+        lines.append(f"similar pairs (similarity.csv, summary.md): {len(pairs)}" + "".join(
+            f"\n  {a} ~ {b}: {len(exs)} exercise(s) ({', '.join(sorted(set(k for _, k in exs)))})"
+            for (a, b), exs in pairs.items()))
         return lines
+
+
+def flagged_pairs(rows):
+    """{(student_a, student_b): [(exercise, kind)]}, the pairs with most exercises first."""
+    pairs = {}
+    for ex, a, b, _, kind in rows:
+        pairs.setdefault((a, b), []).append((ex, kind))
+    return dict(sorted(pairs.items(), key=lambda kv: (-len(kv[1]), kv[0])))
+
+
+def summary_markdown(results, similar, *, gradebook="grades.csv"):
+    """The teacher's class summary: per exercise the distribution of points and the
+    statuses, the most common diagnosed mistakes, and the flagged pairs."""
+    students = sorted(results)
+    lines = ["# MPS exercises: class summary", "",
+             f"{len(students)} students (rows in `{gradebook}`, feedback in `feedback/`). "
+             f"Points are not changed by the similarity report: the teacher decides.", "",
+             "## Points per exercise", "",
+             "| exercise | max | mean | min | median | max got | full | none | statuses |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for ex in gs.EXERCISES:
+        got = sorted(results[s][ex]["points"] for s in students if ex in results[s])
+        if not got:
+            continue
+        most = float(gs.POINTS[ex])
+        counts = Counter(results[s][ex]["status"] for s in students if ex in results[s])
+        med = got[len(got) // 2] if len(got) % 2 else (got[len(got) // 2 - 1] +
+                                                        got[len(got) // 2]) / 2
+        lines.append(f"| {ex} | {most:g} | {sum(got) / len(got):.1f} | {got[0]:g} | {med:g} | "
+                     f"{got[-1]:g} | {sum(g >= most for g in got)} | {sum(g == 0 for g in got)} "
+                     f"| " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + " |")
+    lines += ["", "## Most common diagnosed mistakes", "",
+              "| exercise | students | diagnosis |", "|---|---|---|"]
+    for ex in gs.EXERCISES:
+        seen = Counter()
+        for s in students:
+            g = results[s].get(ex)
+            if not g:
+                continue
+            texts = set()
+            for _, msg in g.get("failures", []):
+                for line in msg.splitlines():
+                    line = line.strip()
+                    if line.startswith("diagnosis:"):
+                        texts.add(" ".join(line[len("diagnosis:"):].split())[:160])
+            if g["status"] in ("forbidden", "uses-engine", "timeout", "crashed"):
+                texts.add(f"[{g['status']}]")
+            seen.update(texts)
+        for text, n in seen.most_common(3):
+            lines.append(f"| {ex} | {n} | {text.replace('|', '/')} |")
+    pairs = flagged_pairs(similar)
+    lines += ["", f"## Flagged pairs ({len(pairs)}; every row in `similarity.csv`)", ""]
+    if pairs:
+        lines += ["| student | student | exercises | how |", "|---|---|---|---|"]
+        for (a, b), exs in pairs.items():
+            how = ", ".join(f"{k} {v}" for k, v in sorted(Counter(k for _, k in exs).items()))
+            lines.append(f"| {a} | {b} | {len(exs)}: {', '.join(e[:4] for e, _ in exs)} | "
+                         f"{how} |")
+    else:
+        lines.append("none")
+    return "\n".join(lines) + "\n"

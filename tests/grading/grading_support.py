@@ -441,7 +441,8 @@ def expect_close(got, expected, *, call, what, inputs, rtol=RTOL, scale=None, in
         place = f" (the first at {index_name} = {k})" if e.ndim else ""
         where = getattr(got_raw, "nan_where", "")
         if where:
-            lines.append(f"  diagnosis: some results are nan or inf{place}; the first nan or "
+            lines.append(f"  some results are nan or inf{place}")
+            lines.append(f"  diagnosis: the first nan or "
                          f"inf appears in your code at {where} (an array there may hold other "
                          f"values than you think: a function of yours that fills an array it "
                          f"was given, e.g. after np.asarray, which does not copy, changes it)")
