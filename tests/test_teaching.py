@@ -89,7 +89,7 @@ def test_dam_break_front_follows_the_engine():
     steps = round(0.2 / scene.params.dt)
     assert mine.meta["status"] == "ok" and mine.meta["steps"] == steps
     assert mine.snapshots["pos"].shape == (3, scene.n, 2)
-    assert mine.meta["functions"]["pressure"] == "mps.course.solutions.pressure"
+    assert mine.meta["functions"]["pressure"] == "mps.course.engine_stages.pressure"
     assert (mine.meta["backend"], mine.meta["solver"]) == ("teaching", "exercise")
     # the driver's series of every backend, the exercise's rows in them
     assert set(engine.series) == set(mine.series)

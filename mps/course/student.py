@@ -73,8 +73,9 @@ class Functions(NamedTuple):
 
 
 def reference_functions() -> Functions:
-    """The reference solutions (`mps.course.solutions`): the default of every function here."""
-    from mps.course import solutions as reference
+    """The engine's own stages under the exercises' signatures (`mps.course.engine_stages`;
+    the student edition has no `mps.course.solutions`): the default of every function here."""
+    from mps.course import engine_stages as reference
     return Functions(reference.predict, reference.pressure, reference.correct)
 
 
@@ -93,7 +94,7 @@ def functions(predict=None, pressure=None, correct=None, *, assemble=None,
               solve=None) -> Functions:
     """A `Functions` with some stages replaced; the others are the reference's.  ``assemble``
     and ``solve`` (either or both, the reference's for the other) make the pressure stage."""
-    from mps.course import solutions as reference
+    from mps.course import engine_stages as reference
     ref = reference_functions()
     if assemble is not None or solve is not None:
         if pressure is not None:
@@ -155,7 +156,7 @@ def _probe_args(name):
     if name == "assemble":
         return ppe
     if name == "solve":
-        from mps.course import solutions as reference
+        from mps.course import engine_stages as reference
         return (*reference.assemble(*ppe), len(pos))
     return (pos, vel, np.zeros(len(pos)), params.dt, params.rho, params.re_n, c.n0_n)
 
