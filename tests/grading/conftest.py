@@ -202,6 +202,23 @@ def pytest_collection_modifyitems(session, config, items):
         kind = "edge" if getattr(item, "originalname", item.name) in edge or \
             key.split("::", 1)[-1] in edge else "main"
         table[item.nodeid] = (sub, _exercise(item), key, kind)
+        item.repr_failure = _short_failure(item)
+
+
+def _short_failure(item):
+    """``item.repr_failure`` for the grader's own failures: the message alone, never a
+    traceback through the grader's code (which pytest would build by parsing every source
+    file on the way: most of the grading time of a failing student)."""
+    full = item.repr_failure
+
+    def repr_failure(excinfo, *args, **kwargs):
+        if excinfo.errisinstance(gs.GradingFailure):
+            doc = (getattr(item.function, "__doc__", None) or "").strip().split("\n\n")[0]
+            doc = " ".join(doc.split())
+            about = f"\n  (this test: {doc})" if doc else ""
+            return f"{excinfo.value}{about}"
+        return full(excinfo, *args, **kwargs)
+    return repr_failure
 
 
 @pytest.hookimpl(wrapper=True)
@@ -210,11 +227,9 @@ def pytest_runtest_makereport(item, call):
     through the grader's own code (a student's error comes as text with their own lines)."""
     report = yield
     if report.failed and call.excinfo is not None and \
-            call.excinfo.errisinstance(gs.GradingFailure):
-        doc = (getattr(item.function, "__doc__", None) or "").strip().split("\n\n")[0]
-        doc = " ".join(doc.split())
-        about = f"\n  (this test: {doc})" if doc else ""
-        report.longrepr = f"{call.excinfo.value}{about}"
+            call.excinfo.errisinstance(gs.GradingFailure) and \
+            not isinstance(report.longrepr, str):
+        report.longrepr = _short_failure(item)(call.excinfo)
     return report
 
 

@@ -12,10 +12,13 @@ An exercise's status, from its tests and what stopped it (if anything):
 | `crashed`     | the process running it died (segfault, os._exit,  | the tests passed before |
 |               | sys.exit, out of memory, too much output)         |                         |
 | `uses-engine` | it imports the engine or reads its files          | 0                       |
-| `forbidden`   | it writes outside its folder, starts programs,    | 0                       |
-|               | signals other processes, opens network sockets    |                         |
+| `forbidden`   | it reads, lists or runs a file outside its folder | 0                       |
+|               | (the grader's too), writes outside it, starts     |                         |
+|               | programs, signals other processes, uses the       |                         |
+|               | network                                           |                         |
 
-The weights are `grading_support.POINTS` (the one table; lessons/exercises/README.md shows it).
+The weights are `grading_support.POINTS` (the one table; lessons/exercises/README.md shows it);
+`points_share` is how much of its weight an exercise earns from its main and edge tests.
 
 `Batch` grades every sub-folder of a folder, one student each, in a subprocess of its own
 (``pytest tests/grading --student=...``), ``jobs`` at a time; each student's rows are
@@ -246,8 +249,10 @@ class Batch:
         """(report dict or None, error text) of one student, graded in a subprocess."""
         with tempfile.TemporaryDirectory(prefix="grade-") as tmp:
             out = Path(tmp) / "report.json"
+            # --assert=plain: the grader's checks raise their own messages, and rewriting
+            # the test modules' asserts costs a compile of each per student
             cmd = [sys.executable, "-m", "pytest", str(GRADING), "-q", "-p", "no:cacheprovider",
-                   "-o", "addopts=", f"--student={student}", f"--grading-report={out}",
+                   "--assert=plain", "-o", "addopts=", f"--student={student}", f"--grading-report={out}",
                    f"--grading-timeout={self.timeout:g}", f"--grading-memory={self.memory_mb}"]
             # no entry-point plugins (playwright & co. cost ~0.7 s of CPU per student)
             env = dict(os.environ, NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
@@ -362,7 +367,7 @@ def summary_markdown(results, similar, *, gradebook="grades.csv"):
             if g["status"] in ("forbidden", "uses-engine", "timeout", "crashed"):
                 texts.add(f"[{g['status']}]")
             seen.update(texts)
-        for text, n in seen.most_common(3):
+        for text, n in seen.most_common(5):
             lines.append(f"| {ex} | {n} | {text.replace('|', '/')} |")
     pairs = flagged_pairs(similar)
     lines += ["", f"## Flagged pairs ({len(pairs)}; every row in `similarity.csv`)", ""]

@@ -313,7 +313,7 @@ class Worker:
         blocks = err.split("most recent call first")
         for line in (blocks[-1] if len(blocks) > 1 else err).splitlines():
             line = line.strip()
-            if line.startswith('File "') and str(self.folder) in line:
+            if line.startswith('File "') and str(self.work) in line:
                 name = line.split('"')[1]
                 return f"{Path(name).name}, line {line.rsplit('line', 1)[-1].split()[0]}"
         return ""
