@@ -21,9 +21,9 @@ Every test takes the fixture ``sub`` (the Submission being graded); with several
 exercise (status, points, tests passed) is printed for every graded submission.
 
 With ``--submissions`` the tests are not run in this process: one item, ``batch``, runs
-``pytest tests/grading --student=DIR/<name>`` for every student in a subprocess of its
-own (gradebook.run_batch), appends the student's rows to the gradebook and writes their
-feedback file as soon as that student is done.
+``pytest tests/grading --student=DIR/<a> --student=DIR/<b> ...`` for each group of
+students in a subprocess (gradebook.Batch), appends the students' rows to the gradebook
+and writes their feedback files as soon as that group is done.
 """
 from __future__ import annotations
 

@@ -20,10 +20,12 @@ An exercise's status, from its tests and what stopped it (if anything):
 The weights are `grading_support.POINTS` (the one table; lessons/exercises/README.md shows it);
 `points_share` is how much of its weight an exercise earns from its main and edge tests.
 
-`Batch` grades every sub-folder of a folder, one student each, in a subprocess of its own
-(``pytest tests/grading --student=...``), ``jobs`` at a time; each student's rows are
-appended to the gradebook (and flushed to disk) and their feedback file written as soon as
-that student is done, so a grading run that is killed keeps every finished student.
+`Batch` grades every sub-folder of a folder, one student each, in subprocesses
+(``pytest tests/grading --student=A --student=B ...``, a few students per process:
+`Batch.chunks`), ``jobs`` at a time; each student's rows are appended to the gradebook (and
+flushed to disk) and their feedback file written as soon as that student's process is
+done, so a grading run that is killed keeps every finished student.  At the end it writes
+`similarity.csv` and `summary.md` beside the gradebook.
 """
 from __future__ import annotations
 
@@ -46,6 +48,7 @@ import similarity
 GRADING = Path(__file__).resolve().parent
 ROOT = GRADING.parents[1]
 COLUMNS = ("student", "exercise", "points", "max_points", "status", "message")
+CHUNK = 10         # at most this many students per grading process (Batch.chunks)
 ZERO = {"uses-engine", "forbidden", "not-written", "missing"}
 
 
@@ -233,10 +236,10 @@ class Batch:
             csv.writer(f).writerow(COLUMNS)
         students = self.students()
         with ThreadPoolExecutor(max_workers=self.jobs) as pool:
-            futures = {pool.submit(self._grade_one, s): s for s in students}
+            futures = {pool.submit(self._grade_chunk, c): c for c in self.chunks(students)}
             for fut in as_completed(futures):
-                student = futures[fut]
-                self._record(student.name, fut.result(), feedback)
+                for student, outcome in zip(futures[fut], fut.result()):
+                    self._record(student.name, outcome, feedback)
         # copies flagged: points unchanged, the teacher decides
         self.similar = similarity.class_report({s.name: s for s in students},
                                                gs.EXERCISES, stubs=ROOT / "lessons" / "exercises")
@@ -245,30 +248,45 @@ class Batch:
             self.results, self.similar, gradebook=self.gradebook.name))
         self.wall = time.monotonic() - t0
 
-    def _grade_one(self, student: Path):
-        """(report dict or None, error text) of one student, graded in a subprocess."""
+    def chunks(self, students):
+        """The students in groups graded by one process each: a process's start and the
+        collection of the tests (~0.7 s of CPU) and the oracle's answers
+        (`grading_support.reference` remembers them) are shared by up to `CHUNK` students,
+        while every job still gets at least two groups (so the rows come in as the run goes
+        and a stopped run keeps the finished groups)."""
+        k = max(1, min(CHUNK, -(-len(students) // (2 * self.jobs))))
+        return [students[i:i + k] for i in range(0, len(students), k)]
+
+    def _grade_chunk(self, chunk):
+        """[(report dict or None, error text)] of each student of ``chunk``, graded in one
+        subprocess (each exercise of each student still runs in a process of its own)."""
         with tempfile.TemporaryDirectory(prefix="grade-") as tmp:
             out = Path(tmp) / "report.json"
             # --assert=plain: the grader's checks raise their own messages, and rewriting
-            # the test modules' asserts costs a compile of each per student
+            # the test modules' asserts costs a compile of each per process
             cmd = [sys.executable, "-m", "pytest", str(GRADING), "-q", "-p", "no:cacheprovider",
-                   "--assert=plain", "-o", "addopts=", f"--student={student}", f"--grading-report={out}",
+                   "--assert=plain", "-o", "addopts=",
+                   *[f"--student={s}" for s in chunk], f"--grading-report={out}",
                    f"--grading-timeout={self.timeout:g}", f"--grading-memory={self.memory_mb}"]
-            # no entry-point plugins (playwright & co. cost ~0.7 s of CPU per student)
+            # no entry-point plugins (playwright & co. cost ~0.7 s of CPU per process)
             env = dict(os.environ, NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                        OMP_NUM_THREADS="1", PYTHONDONTWRITEBYTECODE="1",
                        PYTEST_DISABLE_PLUGIN_AUTOLOAD="1")
             env.pop("PYTEST_ADDOPTS", None)
-            guard = len(gs.EXERCISES) * (self.timeout + 20) + 120   # hang guard
+            guard = len(chunk) * len(gs.EXERCISES) * (self.timeout + 20) + 120   # hang guard
             try:
                 proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
                                       timeout=guard)
             except subprocess.TimeoutExpired:
-                return None, f"the grading process took more than {guard:g} s"
+                return [(None, f"the grading process took more than {guard:g} s")] * len(chunk)
             if not out.exists():
-                return None, (f"the grading process wrote no report (exit {proc.returncode}): "
-                              f"{(proc.stdout + proc.stderr)[-800:]}")
-            return json.loads(out.read_text()), ""
+                return [(None, f"the grading process wrote no report (exit {proc.returncode}): "
+                               f"{(proc.stdout + proc.stderr)[-800:]}")] * len(chunk)
+            subs = json.loads(out.read_text())["submissions"]
+            by_folder = {str(Path(v["folder"]).resolve()): v for v in subs.values()}
+            return [({"submissions": {s.name: by_folder[str(s.resolve())]}}, "")
+                    if str(s.resolve()) in by_folder else (None, "missing from the report")
+                    for s in chunk]
 
     def _record(self, student, outcome, feedback):
         data, error = outcome

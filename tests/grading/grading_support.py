@@ -30,6 +30,7 @@ The system itself (ex06) is sums like the operators': 1e-9.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -268,10 +269,53 @@ _SIGNATURES = {
 }
 
 
+@functools.cache
 def reference():
-    """The oracle, always the engine's own solutions."""
+    """The oracle, always the engine's own solutions (`mps.course.solutions`), its answers
+    remembered: a grading process grades several students on the same inputs (see
+    `_Remembered`)."""
     import mps.course.solutions
-    return mps.course.solutions
+    return _Remembered(mps.course.solutions)
+
+
+def _key(v):
+    if isinstance(v, np.ndarray):
+        return ("a", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, (tuple, list)):
+        return (type(v).__name__,) + tuple(_key(x) for x in v)
+    if isinstance(v, dict):
+        return ("d",) + tuple(sorted((k, _key(x)) for k, x in v.items()))
+    return ("v", type(v).__name__, repr(v))
+
+
+def _fresh(v):
+    if isinstance(v, np.ndarray):
+        return v.copy()
+    if isinstance(v, (tuple, list)):
+        return type(v)(_fresh(x) for x in v)
+    return v
+
+
+class _Remembered:
+    """The oracle's functions with their results kept per input (the exact bytes of every
+    array): the same answer as calling them again, a fresh copy each time, and no oracle
+    call repeated for the next student of the same process.  Exceptions are not kept."""
+
+    def __init__(self, module):
+        self._module, self._memo = module, {}
+
+    def __getattr__(self, name):
+        fn = getattr(self._module, name)
+        if not callable(fn):
+            return fn
+
+        def remembered(*args, **kwargs):
+            key = (name, _key(args), _key(kwargs))
+            if key not in self._memo:
+                self._memo[key] = fn(*args, **kwargs)
+            return _fresh(self._memo[key])
+        remembered.__name__ = name
+        return remembered
 
 
 # ============================================================================ inputs
