@@ -21,9 +21,9 @@ Every test takes the fixture ``sub`` (the Submission being graded); with several
 exercise (status, points, tests passed) is printed for every graded submission.
 
 With ``--submissions`` the tests are not run in this process: one item, ``batch``, runs
-``pytest tests/grading --student=DIR/<name>`` for every student in a subprocess of its
-own (gradebook.run_batch), appends the student's rows to the gradebook and writes their
-feedback file as soon as that student is done.
+``pytest tests/grading --student=DIR/<a> --student=DIR/<b> ...`` for each group of
+students in a subprocess (gradebook.Batch), appends the students' rows to the gradebook
+and writes their feedback files as soon as that group is done.
 """
 from __future__ import annotations
 
@@ -117,7 +117,7 @@ def pytest_configure(config):
             raise pytest.UsageError(
                 f"--student={f}: no such folder (give the folder that holds "
                 f"ex01_weight.py ... ex09_correct.py, e.g. --student=lessons/exercises)")
-    zygote = config.stash[_ZYGOTE] = iso.Zygote() if folders else None
+    launcher = config.stash[_ZYGOTE] = iso.Launcher() if folders else None
     subs = []
     seen = set()
     for f in folders:
@@ -127,7 +127,7 @@ def pytest_configure(config):
             ident, k = f"{base}{k}", k + 1
         seen.add(ident)
         subs.append(gs.Submission.from_folder(f, ident, timeout=timeout, memory_mb=memory,
-                                              zygote=zygote))
+                                              launcher=launcher))
     config.stash[_SUBS] = subs or [gs.Submission.reference()]
     config.stash[_RESULTS] = {}
     config.stash[_ITEMS] = {}
@@ -197,7 +197,28 @@ def pytest_collection_modifyitems(session, config, items):
             continue
         sub = item.callspec.params["sub"] if hasattr(item, "callspec") and \
             "sub" in item.callspec.params else subs[0]
-        table[item.nodeid] = (sub, _exercise(item), _key(item, sub))
+        key = _key(item, sub)
+        edge = getattr(item.module, "EDGE", ())
+        kind = "edge" if getattr(item, "originalname", item.name) in edge or \
+            key.split("::", 1)[-1] in edge else "main"
+        table[item.nodeid] = (sub, _exercise(item), key, kind)
+        item.repr_failure = _short_failure(item)
+
+
+def _short_failure(item):
+    """``item.repr_failure`` for the grader's own failures: the message alone, never a
+    traceback through the grader's code (which pytest would build by parsing every source
+    file on the way: most of the grading time of a failing student)."""
+    full = item.repr_failure
+
+    def repr_failure(excinfo, *args, **kwargs):
+        if excinfo.errisinstance(gs.GradingFailure):
+            doc = (getattr(item.function, "__doc__", None) or "").strip().split("\n\n")[0]
+            doc = " ".join(doc.split())
+            about = f"\n  (this test: {doc})" if doc else ""
+            return f"{excinfo.value}{about}"
+        return full(excinfo, *args, **kwargs)
+    return repr_failure
 
 
 @pytest.hookimpl(wrapper=True)
@@ -206,11 +227,9 @@ def pytest_runtest_makereport(item, call):
     through the grader's own code (a student's error comes as text with their own lines)."""
     report = yield
     if report.failed and call.excinfo is not None and \
-            call.excinfo.errisinstance(gs.GradingFailure):
-        doc = (getattr(item.function, "__doc__", None) or "").strip().split("\n\n")[0]
-        doc = " ".join(doc.split())
-        about = f"\n  (this test: {doc})" if doc else ""
-        report.longrepr = f"{call.excinfo.value}{about}"
+            call.excinfo.errisinstance(gs.GradingFailure) and \
+            not isinstance(report.longrepr, str):
+        report.longrepr = _short_failure(item)(call.excinfo)
     return report
 
 
@@ -221,9 +240,9 @@ def pytest_runtest_logreport(report):
     entry = config.stash[_ITEMS].get(report.nodeid)
     if entry is None:
         return
-    sub, exercise, key = entry
+    sub, exercise, key, kind = entry
     results = config.stash[_RESULTS]
-    slot = results.setdefault(sub.id, {}).setdefault(key, {"exercise": exercise,
+    slot = results.setdefault(sub.id, {}).setdefault(key, {"exercise": exercise, "kind": kind,
                                                             "outcome": "passed"})
     if report.failed:
         if slot["outcome"] != "failed":

@@ -5,22 +5,27 @@ An exercise's status, from its tests and what stopped it (if anything):
 | status        | when                                              | points                  |
 |---------------|---------------------------------------------------|-------------------------|
 | `passed`      | every test passed                                 | all                     |
-| `failed`      | some tests failed                                 | weight x passed/total   |
+| `failed`      | some tests failed                                 | weight x `points_share` |
 | `not-written` | the stub: every test says NotImplementedError      | 0                       |
 | `missing`     | no file exNN_....py in the folder                 | 0                       |
 | `timeout`     | its code ran past the wall-clock limit            | the tests passed before |
 | `crashed`     | the process running it died (segfault, os._exit,  | the tests passed before |
 |               | sys.exit, out of memory, too much output)         |                         |
 | `uses-engine` | it imports the engine or reads its files          | 0                       |
-| `forbidden`   | it writes outside its folder, starts programs,    | 0                       |
-|               | signals other processes, opens network sockets    |                         |
+| `forbidden`   | it reads, lists or runs a file outside its folder | 0                       |
+|               | (the grader's too), writes outside it, starts     |                         |
+|               | programs, signals other processes, uses the       |                         |
+|               | network                                           |                         |
 
-The weights are `grading_support.POINTS` (the one table; lessons/exercises/README.md shows it).
+The weights are `grading_support.POINTS` (the one table; lessons/exercises/README.md shows it);
+`points_share` is how much of its weight an exercise earns from its main and edge tests.
 
-`Batch` grades every sub-folder of a folder, one student each, in a subprocess of its own
-(``pytest tests/grading --student=...``), ``jobs`` at a time; each student's rows are
-appended to the gradebook (and flushed to disk) and their feedback file written as soon as
-that student is done, so a grading run that is killed keeps every finished student.
+`Batch` grades every sub-folder of a folder, one student each, in subprocesses
+(``pytest tests/grading --student=A --student=B ...``, a few students per process:
+`Batch.chunks`), ``jobs`` at a time; each student's rows are appended to the gradebook (and
+flushed to disk) and their feedback file written as soon as that student's process is
+done, so a grading run that is killed keeps every finished student.  At the end it writes
+`similarity.csv` and `summary.md` beside the gradebook.
 """
 from __future__ import annotations
 
@@ -38,10 +43,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import grading_support as gs
+import similarity
 
 GRADING = Path(__file__).resolve().parent
 ROOT = GRADING.parents[1]
 COLUMNS = ("student", "exercise", "points", "max_points", "status", "message")
+CHUNK = 10         # at most this many students per grading process (Batch.chunks)
 ZERO = {"uses-engine", "forbidden", "not-written", "missing"}
 
 
@@ -84,6 +91,32 @@ def _diagnosis(failures):
     return ""
 
 
+#: the share of an exercise's points that its edge-case tests carry (see points_share)
+EDGE_SHARE = 0.1
+
+
+def points_share(tests):
+    """The share of an exercise's points earned from its tests {name: {"outcome", "kind"}}:
+
+        share = m (1 - EDGE_SHARE + EDGE_SHARE e)
+
+    with m the fraction of its *main* tests passed (they check values on the main cases)
+    and e the fraction of its *edge* tests passed (edge cases and properties: empty, one
+    particle, symmetry, scaling; ``EDGE`` in each test module).  Edge tests gate nothing on
+    their own: code that gets no main case right scores 0 however many it passes, and
+    correct main values with every edge case wrong keep 90%.  (A module without edge tests:
+    m alone.)"""
+    main = [t for t in tests.values() if t.get("kind", "main") != "edge"]
+    edge = [t for t in tests.values() if t.get("kind", "main") == "edge"]
+    if not main:
+        return 0.0
+    m = sum(t["outcome"] == "passed" for t in main) / len(main)
+    if not edge:
+        return m
+    e = sum(t["outcome"] == "passed" for t in edge) / len(edge)
+    return m * (1.0 - EDGE_SHARE + EDGE_SHARE * e)
+
+
 def grade_exercise(exercise, tests, verdict=None, missing=False):
     """A Grade from {test name: {"outcome", "message"}} of one exercise."""
     weight = float(gs.POINTS.get(exercise, 0))
@@ -92,7 +125,7 @@ def grade_exercise(exercise, tests, verdict=None, missing=False):
     failures = [(n, tests[n].get("message", "")) for n in names
                 if tests[n]["outcome"] != "passed"]
     total = len(names)
-    share = weight * len(passed) / total if total else 0.0
+    share = weight * points_share(tests)
     if verdict is not None:
         status, why = verdict
         points = 0.0 if status in ZERO else share
@@ -184,6 +217,7 @@ class Batch:
         self.details = {}        # student -> the student's JSON report
         self._broken = {}
         self.wall = None
+        self.similar = []        # [(exercise, student_a, student_b, similarity, kind)]
         self._lock = threading.Lock()
 
     def students(self):
@@ -202,34 +236,57 @@ class Batch:
             csv.writer(f).writerow(COLUMNS)
         students = self.students()
         with ThreadPoolExecutor(max_workers=self.jobs) as pool:
-            futures = {pool.submit(self._grade_one, s): s for s in students}
+            futures = {pool.submit(self._grade_chunk, c): c for c in self.chunks(students)}
             for fut in as_completed(futures):
-                student = futures[fut]
-                self._record(student.name, fut.result(), feedback)
+                for student, outcome in zip(futures[fut], fut.result()):
+                    self._record(student.name, outcome, feedback)
+        # copies flagged: points unchanged, the teacher decides
+        self.similar = similarity.class_report({s.name: s for s in students},
+                                               gs.EXERCISES, stubs=ROOT / "lessons" / "exercises")
+        similarity.write_csv(self.similar, self.gradebook.parent / "similarity.csv")
+        (self.gradebook.parent / "summary.md").write_text(summary_markdown(
+            self.results, self.similar, gradebook=self.gradebook.name))
         self.wall = time.monotonic() - t0
 
-    def _grade_one(self, student: Path):
-        """(report dict or None, error text) of one student, graded in a subprocess."""
+    def chunks(self, students):
+        """The students in groups graded by one process each: a process's start and the
+        collection of the tests (~0.7 s of CPU) and the oracle's answers
+        (`grading_support.reference` remembers them) are shared by up to `CHUNK` students,
+        while every job still gets at least two groups (so the rows come in as the run goes
+        and a stopped run keeps the finished groups)."""
+        k = max(1, min(CHUNK, -(-len(students) // (2 * self.jobs))))
+        return [students[i:i + k] for i in range(0, len(students), k)]
+
+    def _grade_chunk(self, chunk):
+        """[(report dict or None, error text)] of each student of ``chunk``, graded in one
+        subprocess (each exercise of each student still runs in a process of its own)."""
         with tempfile.TemporaryDirectory(prefix="grade-") as tmp:
             out = Path(tmp) / "report.json"
+            # --assert=plain: the grader's checks raise their own messages, and rewriting
+            # the test modules' asserts costs a compile of each per process
             cmd = [sys.executable, "-m", "pytest", str(GRADING), "-q", "-p", "no:cacheprovider",
-                   "-o", "addopts=", f"--student={student}", f"--grading-report={out}",
+                   "--assert=plain", "-o", "addopts=",
+                   *[f"--student={s}" for s in chunk], f"--grading-report={out}",
                    f"--grading-timeout={self.timeout:g}", f"--grading-memory={self.memory_mb}"]
-            # no entry-point plugins (playwright & co. cost ~0.7 s of CPU per student)
+            # no entry-point plugins (playwright & co. cost ~0.7 s of CPU per process)
             env = dict(os.environ, NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                        OMP_NUM_THREADS="1", PYTHONDONTWRITEBYTECODE="1",
                        PYTEST_DISABLE_PLUGIN_AUTOLOAD="1")
             env.pop("PYTEST_ADDOPTS", None)
-            guard = len(gs.EXERCISES) * (self.timeout + 20) + 120   # hang guard
+            guard = len(chunk) * len(gs.EXERCISES) * (self.timeout + 20) + 120   # hang guard
             try:
                 proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
                                       timeout=guard)
             except subprocess.TimeoutExpired:
-                return None, f"the grading process took more than {guard:g} s"
+                return [(None, f"the grading process took more than {guard:g} s")] * len(chunk)
             if not out.exists():
-                return None, (f"the grading process wrote no report (exit {proc.returncode}): "
-                              f"{(proc.stdout + proc.stderr)[-800:]}")
-            return json.loads(out.read_text()), ""
+                return [(None, f"the grading process wrote no report (exit {proc.returncode}): "
+                               f"{(proc.stdout + proc.stderr)[-800:]}")] * len(chunk)
+            subs = json.loads(out.read_text())["submissions"]
+            by_folder = {str(Path(v["folder"]).resolve()): v for v in subs.values()}
+            return [({"submissions": {s.name: by_folder[str(s.resolve())]}}, "")
+                    if str(s.resolve()) in by_folder else (None, "missing from the report")
+                    for s in chunk]
 
     def _record(self, student, outcome, feedback):
         data, error = outcome
@@ -262,6 +319,7 @@ class Batch:
     def summary_lines(self):
         if not self.results:
             return []
+        pairs = flagged_pairs(self.similar)
         counts = Counter(g["status"] for gr in self.results.values() for g in gr.values())
         lines = [f"MPS gradebook: {len(self.results)} students graded into {self.gradebook}"
                  + (f" in {self.wall:.1f} s" if self.wall is not None else "")
@@ -275,4 +333,68 @@ class Batch:
             most = sum(g["max_points"] for g in gr.values())
             odd = [f"{ex} {g['status']}" for ex, g in gr.items() if g["status"] != "passed"]
             lines.append(f"  {student:<32} {got:>6g} / {most:g}   " + ", ".join(odd))
+        lines.append(f"similar pairs (similarity.csv, summary.md): {len(pairs)}" + "".join(
+            f"\n  {a} ~ {b}: {len(exs)} exercise(s) ({', '.join(sorted(set(k for _, k in exs)))})"
+            for (a, b), exs in pairs.items()))
         return lines
+
+
+def flagged_pairs(rows):
+    """{(student_a, student_b): [(exercise, kind)]}, the pairs with most exercises first."""
+    pairs = {}
+    for ex, a, b, _, kind in rows:
+        pairs.setdefault((a, b), []).append((ex, kind))
+    return dict(sorted(pairs.items(), key=lambda kv: (-len(kv[1]), kv[0])))
+
+
+def summary_markdown(results, similar, *, gradebook="grades.csv"):
+    """The teacher's class summary: per exercise the distribution of points and the
+    statuses, the most common diagnosed mistakes, and the flagged pairs."""
+    students = sorted(results)
+    lines = ["# MPS exercises: class summary", "",
+             f"{len(students)} students (rows in `{gradebook}`, feedback in `feedback/`). "
+             f"Points are not changed by the similarity report: the teacher decides.", "",
+             "## Points per exercise", "",
+             "| exercise | max | mean | min | median | max got | full | none | statuses |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for ex in gs.EXERCISES:
+        got = sorted(results[s][ex]["points"] for s in students if ex in results[s])
+        if not got:
+            continue
+        most = float(gs.POINTS[ex])
+        counts = Counter(results[s][ex]["status"] for s in students if ex in results[s])
+        med = got[len(got) // 2] if len(got) % 2 else (got[len(got) // 2 - 1] +
+                                                        got[len(got) // 2]) / 2
+        lines.append(f"| {ex} | {most:g} | {sum(got) / len(got):.1f} | {got[0]:g} | {med:g} | "
+                     f"{got[-1]:g} | {sum(g >= most for g in got)} | {sum(g == 0 for g in got)} "
+                     f"| " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + " |")
+    lines += ["", "## Most common diagnosed mistakes", "",
+              "| exercise | students | diagnosis |", "|---|---|---|"]
+    for ex in gs.EXERCISES:
+        seen = Counter()
+        for s in students:
+            g = results[s].get(ex)
+            if not g:
+                continue
+            texts = set()
+            for _, msg in g.get("failures", []):
+                for line in msg.splitlines():
+                    line = line.strip()
+                    if line.startswith("diagnosis:"):
+                        texts.add(" ".join(line[len("diagnosis:"):].split())[:160])
+            if g["status"] in ("forbidden", "uses-engine", "timeout", "crashed"):
+                texts.add(f"[{g['status']}]")
+            seen.update(texts)
+        for text, n in seen.most_common(5):
+            lines.append(f"| {ex} | {n} | {text.replace('|', '/')} |")
+    pairs = flagged_pairs(similar)
+    lines += ["", f"## Flagged pairs ({len(pairs)}; every row in `similarity.csv`)", ""]
+    if pairs:
+        lines += ["| student | student | exercises | how |", "|---|---|---|---|"]
+        for (a, b), exs in pairs.items():
+            how = ", ".join(f"{k} {v}" for k, v in sorted(Counter(k for _, k in exs).items()))
+            lines.append(f"| {a} | {b} | {len(exs)}: {', '.join(e[:4] for e, _ in exs)} | "
+                         f"{how} |")
+    else:
+        lines.append("none")
+    return "\n".join(lines) + "\n"

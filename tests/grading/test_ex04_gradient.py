@@ -8,6 +8,15 @@ import mistakes as M
 from grading_support import Mistake, expect_close
 
 EXERCISE = "ex04_gradient"
+#: edge cases and properties (symmetry, scaling, one particle, an empty system): they gate
+#: nothing on their own (gradebook.grade_exercise: 10% of the points, scaled by the
+#: share of the main tests, which check values on the main cases, passed)
+EDGE = frozenset({
+        "test_constant_field_has_no_gradient",
+        "test_pair_exactly_re_apart_and_a_lone_particle",
+        "test_one_particle",
+        "test_mirror_image",
+})
 L0 = 0.02
 RE = 2.1 * L0
 
@@ -35,7 +44,10 @@ def mistakes(pos, phi):
             Mistake("you divided by each particle's own number density n_i instead of the "
                     "constant n0 of Eq. (4) (inside a perfect lattice n_i = n0, which is why "
                     "the lattice tests can pass)", M.gradient_with_local_n(pos, phi, RE, n0())),
-            Mistake("you divided by r_ij instead of r_ij^2", M.gradient_over_r(pos, phi, RE, n0()))]
+            Mistake("you divided by r_ij instead of r_ij^2", M.gradient_over_r(pos, phi, RE, n0())),
+            Mistake("w(r²) instead of w(r): the weight is given the squared distance r_ij^2 "
+                    "(weight(r2, re)); Eq. (3) takes w(|r_j - r_i|)",
+                    M.gradient_weight_of_r2(pos, phi, RE, n0()))]
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
