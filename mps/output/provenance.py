@@ -14,7 +14,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parent.parent          # mps/
 #: folders of mps/ that are views or tools, not the engine: a change there leaves the
 #: engine's numbers as they were
-NOT_ENGINE = ("cli", "output", "course")
+NOT_ENGINE = ("cli", "output", "course", "answer.py")
 
 
 def engine_files(root: Path = PACKAGE) -> list[Path]:
