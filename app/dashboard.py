@@ -784,7 +784,7 @@ class Dashboard:
             self.runs = [(s, r) for s, r in self.runs if s != spec]
             self.runs.append((spec, _light(result)))
             self.runs = self.runs[-MAX_OVERLAY:]
-            self.readout_html.value = _readout_html(ens.stats_of(result))
+            self.readout_html.value = _readout_html(ens.stats_of(result)) + _answer_html(spec, result)
             self.pond_effect_html.value = self._pond_effect(spec, result)
             self._draw_hydrographs()
             self._show_frames(result)
@@ -865,6 +865,21 @@ def _readout_html(stats) -> str:
             f"<b>ratio {span('peak-ratio', stats['peak_ratio'], '.2f')}</b> "
             f"(<span class='mps-runs' data-count='{stats['count']}' "
             f"data-finished='{stats['finished']}'>{ens.count_text(stats)}</span>)</div>")
+
+
+def _answer_html(spec, result) -> str:
+    """The one statement of the answer (`mps.answer.sentence`) beside every readout; the
+    class scene's own ensemble (class resolution, 10°, pond, default scheme and step) is its
+    class result, any other run is shown beside the answer file's class row."""
+    from mps import answer
+    norm = spec.normalized()
+    is_class = (norm.resolution == "class" and norm.slope_deg == 10.0 and norm.pond
+                and norm.scheme == SCHEME_DEFAULT and norm.dt is None
+                and norm.adaptive is None and norm.t_end == T_END)
+    a = answer.load()
+    text = answer.sentence(a, ens.stats_of(result) if is_class else None)
+    return (f"<div class='mps-answer' data-class-run='{int(is_class)}' "
+            f"style='font-size:0.95em;margin-top:0.3em'>{html.escape(text)}</div>")
 
 
 def _overlay_html(runs) -> str:

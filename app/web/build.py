@@ -323,6 +323,7 @@ def build_bundle(out: Path, slopes, t_end=T_END, frame_interval=FRAME_INTERVAL,
     returns a summary."""
     from mps.ensemble import execute
     from mps.ensemble.member import JITTER, check_count, member_specs
+    from .answer import bundle_answer
     from .bundle import pack_runs
     ensemble = check_count(ensemble, "ensemble")
     backend = resolve_backend(backend)
@@ -360,7 +361,7 @@ def build_bundle(out: Path, slopes, t_end=T_END, frame_interval=FRAME_INTERVAL,
             unstable.append(info["key"])
     data = pack_runs(bundle_scene(slopes[0], True), runs, grid={
         "slopes": list(slopes), "ponds": [True, False], "t_end": t_end,
-        "frame_interval": frame_interval, "ensemble": ensemble})
+        "frame_interval": frame_interval, "ensemble": ensemble}, answer=bundle_answer(runs))
     _atomic_write(out / "explore.bin", data)
     computed = [r for r in records if not r.get("cached")]
     return {"runs": len(runs), "ensemble": ensemble, "members": len(records),

@@ -326,6 +326,7 @@ def readouts(run: Run, frame: int, bundle=None) -> dict:
                 "ro-ens-ratio": f"ratio {fmt(pk.get('peak_ratio'), 2)} (1 run)",
                 "ro-ens-range": "-",
                 "ro-ens-note": live_comparison(run, bundle) if bundle is not None else ""}
+    more["ro-answer"] = answer_text(run, bundle)
     return {
         "ro-run": (f"slope {run.slope_deg:g}\u00b0, pond {'on' if run.pond else 'off'}"
                    + (" (live run)" if run.meta.get("live") else "")),
@@ -339,6 +340,15 @@ def readouts(run: Run, frame: int, bundle=None) -> dict:
         "ro-ratio": fmt(pk["peak_ratio"]),
         **more,
     }
+
+
+def answer_text(run: Run, bundle=None) -> str:
+    """The one statement of the answer the bundle carries (`app.web.answer`): this run's
+    sentence, or (a live run) the one beside the answer file's class row; '' without one."""
+    a = (bundle.header.get("answer") if bundle is not None else None) or {}
+    if run.meta.get("live"):
+        return a.get("text", "")
+    return (a.get("by_run") or {}).get(run.key) or a.get("text", "")
 
 
 def run_note(run: Run) -> str:
