@@ -249,3 +249,50 @@ def robust(answer: dict) -> str:
     head = ("the pond raises the weir's peak against no pond at every l0"
             if all(above) else "the pond does not raise the weir's peak at every l0")
     return f"{head} (90 % intervals; weir peak with pond minus without): {'; '.join(parts)}."
+
+
+# ---------------------------------------------------------------------------------------
+# the README's statement: python -m mps.answer --readme
+README = ROOT / "README.md"
+README_MARK = ("<!-- answer -->", "<!-- /answer -->")
+
+
+def readme_block(answer: dict) -> str:
+    """The README's block between ``<!-- answer -->`` and ``<!-- /answer -->``: the one
+    statement, the robust one, and where they come from."""
+    return (f"{README_MARK[0]}\n**The answer, in one statement** (`mps.answer`, the same sentence as "
+            f"the dashboard, the web page and lessons 00, 08 and 09 show): {sentence(answer)}\n\n"
+            f"**The robust statement:** {robust(answer)}\n\n"
+            f"*Source: {answer['source']}; rendered by `python -m mps.answer --readme`.*\n"
+            f"{README_MARK[1]}")
+
+
+def render_readme(text: str, answer: dict) -> str:
+    """``text`` with its answer block replaced by `readme_block`; ValueError if it has none."""
+    a, b = README_MARK
+    i, j = text.find(a), text.find(b)
+    if i < 0 or j < i:
+        raise ValueError(f"the README has no {a} ... {b} block")
+    return text[:i] + readme_block(answer) + text[j + len(b):]
+
+
+def main(argv=None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m mps.answer",
+                                 description="print the one statement of the answer "
+                                             "(or write it into README.md)")
+    ap.add_argument("--readme", action="store_true", help="re-render README.md's answer block")
+    args = ap.parse_args(argv)
+    answer = load()
+    if args.readme:
+        README.write_text(render_readme(README.read_text(encoding="utf-8"), answer),
+                          encoding="utf-8")
+        print(f"wrote the answer block of {README}")
+    else:
+        print(sentence(answer))
+        print(robust(answer))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

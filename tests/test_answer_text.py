@@ -150,3 +150,21 @@ def test_the_shipped_answer_matches_the_results_files():
     f = A.finest_row(a)
     assert f["l0"] == min(by_l0)
     assert f["ratio_sd"] == by_l0[min(by_l0)]["pond"]["peak_ratio"]["sd"]
+
+
+def test_the_readme_states_the_rendered_answer():
+    """README.md's answer block is `readme_block` of the shipped answer: its sentence cannot
+    be typed in or go stale (`python -m mps.answer --readme` re-renders it)."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert A.render_readme(text, A.load()) == text, \
+        "README.md's answer block is stale: run `python -m mps.answer --readme`"
+    assert A.sentence(A.load()) in text
+
+
+def test_readme_render_catches_an_edit_and_a_missing_block(hand):
+    text = "intro\n<!-- answer -->\nratio 1.43 ± 0.05\n<!-- /answer -->\nrest\n"
+    new = A.render_readme(text, hand)
+    assert new != text and A.sentence(hand) in new and new.endswith("rest\n")
+    assert A.render_readme(new, hand) == new
+    with pytest.raises(ValueError, match="no <!-- answer -->"):
+        A.render_readme("no block here", hand)
