@@ -23,6 +23,6 @@ def gradient(pos, phi, re, n0):
     Returns
     -------
     A (N, 2) array: row i is the vector <grad phi>_i.
-    (The pressure form with the minimum pressure P-hat is exercise 8, not this one.)
+    (The pressure form with the minimum pressure P-hat is exercise 9, not this one.)
     """
     raise NotImplementedError("Exercise 4: write the gradient model of Eq. (3)")
