@@ -36,3 +36,10 @@ def test_a_pond_slope_member_reruns_bit_for_bit():
     assert rerun.differences(stored, fresh) == {}
     bent = dict(stored, peak_q_weir=stored["peak_q_weir"] * (1 + 1e-6))
     assert set(rerun.differences(bent, fresh)) == {"peak_q_weir"}
+
+
+def test_a_scheme_table_member_reruns_to_a_stored_ratio():
+    schemes = json.loads((ROOT / "results" / "schemes.json").read_text())
+    stored, fresh = rerun.schemes_member(schemes, "textbook", 0.04, index=1)
+    assert fresh["status"] == "ok"
+    assert any(abs(fresh["peak_ratio"] - v) < 1e-9 for v in stored.values())

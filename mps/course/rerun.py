@@ -18,12 +18,13 @@ PEAK_KEYS = ("peak_q_in", "peak_q_weir", "t_peak_in", "t_peak_weir", "peak_ratio
 
 
 def rerun_member(scene: str, scene_kwargs: dict, *, index: int, seed: int, jitter: float,
-                 t_end: float, backend: str = "numba") -> dict:
-    """Member ``index`` of the seeded ensemble of ``scene(**scene_kwargs)`` run again to
-    ``t_end`` [s]: its record (`mps.ensemble.member.run_member`) without the hydrograph."""
+                 t_end: float, params=None, backend: str = "numba") -> dict:
+    """Member ``index`` of the seeded ensemble of ``scene(**scene_kwargs)`` (with `Params`
+    overrides ``params``, e.g. a scheme's) run again to ``t_end`` [s]: its record
+    (`mps.ensemble.member.run_member`) without the hydrograph."""
     from mps.ensemble.member import member_specs, run_member
     spec = member_specs(scene, scene_kwargs, count=index + 1, t_end=t_end, seed=seed,
-                        jitter=jitter, backend=backend)[index]
+                        jitter=jitter, params=params, backend=backend)[index]
     rec = run_member(spec)
     return {k: rec[k] for k in ("index", "seed", "jitter", "status", "wall_seconds", *PEAK_KEYS)}
 
@@ -66,6 +67,21 @@ def pond_slope_member(ens: dict, slope_deg: float, pond: bool = True, index: int
                                 dict(slope_deg=float(slope_deg), pond=bool(pond)),
                                 index=index, seed=case["seed"], jitter=case["jitter"],
                                 t_end=ens["t_end"])
+
+
+def schemes_member(schemes: dict, scheme: str, l0: float = 0.04, index: int = 1) -> tuple:
+    """(the stored pond ratios {min, max} of ``scheme`` at ``l0`` [m] in the scheme table
+    (`python -m mps bench --schemes`, 2 members: the min and max are the members' ratios),
+    the rerun record of pond member ``index``)."""
+    from mps.params import SCHEMES
+    cfg = schemes["config"]["weir"]
+    row = next(r for r in schemes["rows"] if r["scheme"] == scheme)
+    w = next(w for w in row["weir"] if abs(w["l0"] - l0) < 1e-12)
+    stored = {k: w["pond_ratio"][k] for k in ("min", "max")}
+    fresh = rerun_member("weir_surge", dict(l0=l0, pond=True, adaptive_dt=cfg["adaptive_dt"]),
+                         index=index, seed=0, jitter=1e-6, t_end=cfg["t_end"],
+                         params=dict(SCHEMES[scheme]))
+    return stored, fresh
 
 
 def engine_matches(provenance: dict) -> bool:
