@@ -4,11 +4,15 @@
                                            # the runtime column of lessons/README.md
     python -m lessons.timings 08 06a       # only these lessons (the others keep their rows)
     python -m lessons.timings --readme     # only re-render the README from timings.json
+    python -m lessons.timings --cold       # lesson 00 on an empty numba cache (first run)
 
 Each notebook runs with nbclient in its own folder, as `tests/test_notebooks.py` runs it
 (`app.timings.notebook_times` does the running and the clock).  Run it with a warm numba
 cache (any earlier run of the lessons or `python -m mps warm` leaves one): the first run on
-a fresh machine also compiles the fast path, which lesson 00 states on its own.
+a fresh machine also compiles the fast path.  ``--cold`` measures that: the lessons named
+(default 00) run with ``NUMBA_CACHE_DIR`` pointed at a new, empty folder, so numba compiles
+every kernel as a fresh checkout does; the records go under ``"cold"`` in the results
+file, and lesson 00 prints its own.
 
 The results file records, for every lesson, the seconds, whether it ran without an error,
 when (UTC), and the machine's core count and 1-minute load average at its start: the times
@@ -24,6 +28,7 @@ import os
 import re
 import socket
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -95,11 +100,15 @@ def note_line(data) -> str:
     loads = [r["load"] for r in recs]
     cores = sorted({r["cores"] for r in recs})
     over = sorted(k for k, r in data["lessons"].items() if r["ok"] and r["seconds"] > PROMISE_S)
+    cold = data.get("cold") or {}
+    cold_text = ("; on an empty numba cache (`--cold`, a fresh machine's first run): " + ", ".join(
+        f"{k} {r['seconds']:.0f} s ({r['utc']} UTC, load {r['load']:.0f})"
+        for k, r in sorted(cold.items()) if r.get("ok"))) if cold else ""
     return (f" measured by `python -m lessons.timings` (lessons/timings.json), {days[0]} to "
             f"{days[-1]} UTC, on {'/'.join(map(str, cores))} cores at a 1-minute load "
             f"average of {min(loads):.0f}–{max(loads):.0f} at the start of a lesson (a shared "
             f"machine: other jobs were running); over {PROMISE_S:.0f} s: "
-            f"{', '.join(over) if over else 'none'}. ")
+            f"{', '.join(over) if over else 'none'}{cold_text}. ")
 
 
 def render_readme(text: str, data: dict) -> str:
@@ -135,9 +144,31 @@ def main(argv=None) -> int:
     ap.add_argument("lessons", nargs="*", metavar="ID", help="lesson ids (00, 06a, ...)")
     ap.add_argument("--readme", action="store_true",
                     help="only re-render lessons/README.md from lessons/timings.json")
+    ap.add_argument("--cold", action="store_true",
+                    help="run the lessons (default: 00) on an empty numba cache, as on a fresh "
+                         "machine; kept under 'cold' in lessons/timings.json")
     a = ap.parse_args(argv)
     data = load()
-    if not a.readme:
+    if a.cold and not a.readme:
+        try:
+            paths = notebooks(a.lessons or ["00"])
+        except ValueError as e:
+            ap.error(str(e))
+
+        def keep_cold(lesson, rec):
+            data.setdefault("cold", {})[lesson] = dict(rec, numba_cache="empty")
+            save(data)
+        old = os.environ.get("NUMBA_CACHE_DIR")
+        with tempfile.TemporaryDirectory(prefix="mps-cold-numba-") as folder:
+            os.environ["NUMBA_CACHE_DIR"] = folder       # the kernels inherit it
+            try:
+                measure(paths, log=lambda line: print(line, flush=True), on_record=keep_cold)
+            finally:
+                if old is None:
+                    os.environ.pop("NUMBA_CACHE_DIR", None)
+                else:
+                    os.environ["NUMBA_CACHE_DIR"] = old
+    elif not a.readme:
         try:
             paths = notebooks(a.lessons)
         except ValueError as e:
