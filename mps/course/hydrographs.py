@@ -98,8 +98,15 @@ def build_file(out=PATH, cache=None, l0s=L0S, members=MEMBERS, workers=2, log=pr
             "provenance": provenance(f"python -m mps.course.hydrographs --l0 "
                                      f"{' '.join(f'{v:g}' for v in l0s)} --members {members}"),
             "seconds": round(time.perf_counter() - t0, 1)}
-    Path(out).write_text(json.dumps(data, indent=1) + "\n")
+    Path(out).write_text(dumps(data))
     return data
+
+
+def dumps(data: dict) -> str:
+    """The file's text: the header one key a line, each run on one line (a small diff)."""
+    head = [f" {json.dumps(k)}: {json.dumps(v)}" for k, v in data.items() if k != "runs"]
+    runs = ",\n".join("  " + json.dumps(r) for r in data["runs"])
+    return "{\n" + ",\n".join(head) + ',\n "runs": [\n' + runs + "\n ]\n}\n"
 
 
 def main(argv=None) -> int:
