@@ -4,9 +4,10 @@ The session builds the page with the CI grid (``python -m app.web build --quick`
 slopes x pond on/off, 2 runs each (an ensemble), t_end 3 s, about 30-60 s with numba; the runs are cached in
 app/web/build/cache) into a temporary folder, serves it with ``python -m app.web serve``
 on a free port and drives it.  Every request of every page is recorded; anything not on
-127.0.0.1 is aborted and fails the test.  numpy cannot be loaded in the browser here, so
-the live mode is tested for its failure path (the notice, within 10 s); its computation
-is tested in CPython (tests/test_web.py).
+127.0.0.1 is aborted and fails the test.  This page is built without numpy's wheel
+(``--numpy-wheel none``), so the live mode is tested here for its failure path (the
+notice, within 10 s) and, with stand-ins, for its protocol; the live run with the real
+numpy in the browser is tests/test_web_live_browser.py.
 """
 from __future__ import annotations
 
@@ -45,7 +46,8 @@ def site(tmp_path_factory):
     env = {**os.environ, "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS", "1")}
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "app.web", "build", "--quick", "--out",
-                           str(out), "--cache", str(ROOT / "app/web/build/cache")],
+                           str(out), "--cache", str(ROOT / "app/web/build/cache"),
+                           "--numpy-wheel", "none"],
                           cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=1800)                                   # hang guard
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -238,6 +240,7 @@ def test_missing_numpy_notice_instead_of_a_hang(booted, bundle):
                          timeout=NOTICE_WAIT_S * 1000)
     text = pg.text_content("#live-status")
     assert "not available" in text and "numpy" in text and "explore mode" in text
+    assert "--numpy-wheel none" in text and "python -m app.web build" in text
     # explore mode still works and the live button can be tried again
     assert pg.get_attribute("#status", "data-state") == "ready"
     assert pg.is_enabled("#live-run")

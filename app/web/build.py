@@ -2,7 +2,9 @@
 
 1. The pinned runtime (`app.web.RUNTIME`) is fetched with ``npm pack NAME@VERSION`` into
    ``app/web/_runtime/`` (skipped when it is already there) and the files the page needs
-   are copied to ``OUT/pyscript/`` and ``OUT/pyodide/``.
+   are copied to ``OUT/pyscript/`` and ``OUT/pyodide/``; the live mode's numpy wheel
+   (`app.web.wheel`: pinned, fetched by pip, checked against the runtime's ABI) is put
+   beside them in ``OUT/pyodide/`` (``--numpy-wheel none`` or pip failing: no live mode).
 2. The explore bundle ``OUT/explore.bin``: the class scene
    (`mps.scenes.weir.class_scene`) for pond on/off x the slope grid, each an ensemble of
    ``--ensemble`` K runs (`mps.ensemble`: run 0 the scene itself, with its frames; runs
@@ -434,10 +436,20 @@ def resolve_pyodide_url(value, out: Path) -> str:
     return "./pyodide-full/"
 
 
+def live_numpy(out: Path, pkgs: dict, pyodide_url, numpy_wheel, runtime_dir) -> dict:
+    """The live mode's numpy (`app.web.wheel`): the pinned wheel beside the runtime,
+    unless a full distribution (``--pyodide-url``) brings its own."""
+    from . import wheel
+    if pyodide_url is not None and numpy_wheel is None:
+        return {"file": None, "why": "numpy comes from the --pyodide-url distribution"}
+    return wheel.provide(out, pkgs["pyodide"] / "pyodide-lock.json",
+                         Path(runtime_dir) / "wheels", numpy_wheel, log=log)
+
+
 def build(out=DEFAULT_OUT, slopes=FULL_SLOPES, t_end=T_END, frame_interval=FRAME_INTERVAL,
           backend="auto", cache=None, jobs=None, pyodide_url=None, runtime_dir=DEFAULT_RUNTIME,
           live_timeout=LIVE_TIMEOUT, live_load_timeout=LIVE_LOAD_TIMEOUT,
-          ensemble=ENSEMBLE) -> dict:
+          ensemble=ENSEMBLE, numpy_wheel=None) -> dict:
     """Everything `python -m app.web build` does; returns the summary it writes to
     ``out/site.json``."""
     from mps.params import check_positive
@@ -456,13 +468,14 @@ def build(out=DEFAULT_OUT, slopes=FULL_SLOPES, t_end=T_END, frame_interval=FRAME
     pkgs = fetch_runtime(runtime_dir)
     copy_runtime(pkgs, out)
     log(f"runtime: {', '.join(f'{n}@{v}' for n, v in RUNTIME.items())}")
+    numpy_entry = live_numpy(out, pkgs, pyodide_url, numpy_wheel, runtime_dir)
     log(f"explore bundle: {len(slopes)} slopes x pond on/off, {ensemble} runs each, t_end "
         f"{t_end:g} s")
     summary = build_bundle(out, slopes, t_end, frame_interval, backend, cache, jobs, ensemble)
     write_live_zip(out)
     for f in PAGE_FILES:
         _atomic_write(out / f, (HERE / f).read_bytes())
-    site = {"pyodide_url": resolve_pyodide_url(pyodide_url, out),
+    site = {"pyodide_url": resolve_pyodide_url(pyodide_url, out), "numpy_wheel": numpy_entry,
             "live_timeout_s": live_timeout, "live_load_timeout_s": live_load_timeout,
             "runtime": RUNTIME,
             "bundle": {"file": "explore.bin", "bytes": summary["bytes"],
@@ -506,6 +519,10 @@ def add_build_args(p: argparse.ArgumentParser):
                         "(e.g. https://cdn.jsdelivr.net/pyodide/v314.0.8/full/) or a local "
                         "folder (linked into the build); default: the page's own runtime, "
                         "which has no numpy")
+    p.add_argument("--numpy-wheel", default=None, metavar="FILE|none",
+                   help="the live mode's numpy: default the pinned Pyodide wheel "
+                        "(app/web/wheel.py), fetched by pip; FILE: that wheel; none: no "
+                        "live mode (explore only)")
     p.add_argument("--live-timeout", type=float, default=LIVE_TIMEOUT,
                    help="seconds the live mode waits for the Pyodide distribution to show "
                         "it has numpy before it gives up (<= 9.5)")
@@ -522,5 +539,6 @@ def build_from_args(args) -> int:
           ensemble=args.ensemble if args.ensemble is not None else
           (QUICK_ENSEMBLE if args.quick else ENSEMBLE),
           runtime_dir=args.runtime_dir, live_timeout=args.live_timeout,
+          numpy_wheel=args.numpy_wheel,
           live_load_timeout=args.live_load_timeout)
     return 0

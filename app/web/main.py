@@ -277,7 +277,9 @@ class App:
         el("live-run").disabled = True
         el("live-cancel").disabled = False
         el("live-progress").value = 0
-        w.postMessage(js_obj({"cmd": "run", "pyodide_url": url, **req}))
+        npw = self.site.get("numpy_wheel") or {}
+        w.postMessage(js_obj({"cmd": "run", "pyodide_url": url, "numpy_wheel": npw.get("file"),
+                              "why": npw.get("why"), **req}))
 
     def end_live(self):
         lv, self.live = self.live, None
@@ -309,7 +311,9 @@ class App:
                              f"{self.site.get('live_timeout_s', 9.0):g} s")
 
     def on_worker_error(self, evt):
-        msg = getattr(evt, "message", None) or "the worker failed to start"
+        msg = getattr(evt, "message", None) or (
+            "the live mode's worker (worker.mjs) did not start; build the page with "
+            "`python -m app.web build` and serve it with `python -m app.web serve`")
         if self.live is not None and not self.live["ready"]:
             self.unavailable(str(msg))
         else:
@@ -339,6 +343,8 @@ class App:
                                         f"in the worker (gives up after {load:g} s)\u2026")
         elif kind == "ready":
             self.live["ready"] = True
+            el("live-status").dataset.readyS = \
+                f"{(window.performance.now() - self.live['t0']) / 1000:.2f}"
             window.clearTimeout(self.live["timer"])
             self.live_status("running", f"numpy {d.numpy} loaded; running the class scene "
                                         f"on the numpy path\u2026")
@@ -360,6 +366,8 @@ class App:
                                      f"{'on' if run.pond else 'off'}, t_end "
                                      f"{run.meta.get('t_end'):g} s{note}. Shown above; move "
                                      f"a control to return to the bundle.")
+            el("live-status").dataset.result = json.dumps(dict(page.live_fingerprint(run),
+                                                               page_seconds=round(wall, 3)))
             self.stop()
             self.select(run)
         elif kind == "error":

@@ -466,3 +466,20 @@ def _number(name, value, lo, hi):
         raise ValueError(f"{name}={value!r} is out of range; {name} must be in "
                          f"[{lo:g}, {hi:g}]")
     return v
+
+
+def live_fingerprint(run: Run) -> dict:
+    """What a live run computed, to compare the browser's numpy path with CPython's (the
+    tests, `python -m app.timings --web-live`): peaks, steps, status, the engine's wall
+    time, and sha256 of the frames (groups + quantised positions), of each frame and of
+    the hydrographs."""
+    import hashlib
+    return {"peaks": run.peaks, "steps": run.meta.get("steps"),
+            "t_reached": run.meta.get("t_reached"), "status": run.meta.get("status"),
+            "engine_seconds": run.meta.get("wall_seconds"),
+            "frames_sha256": hashlib.sha256(bytes(run._blob)).hexdigest(),
+            # per frame (quantised positions): how long two runs stay bitwise equal
+            "frame_sha": [hashlib.sha256(str(f).encode("ascii")).hexdigest()[:12]
+                          for f in run.frames],
+            "hydro_sha256": hashlib.sha256(json.dumps(run.hydro, sort_keys=True)
+                                           .encode("utf-8")).hexdigest()}
