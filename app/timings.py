@@ -9,6 +9,9 @@ fail them); the times they used to assert are measured by this command instead:
                                              # page usable, fresh run, cached run, kernel RSS
     python -m app.timings --web [DIR]        # the built PyScript page (default app/web/build):
                                              # cold and warm load, bundle, no-numpy notice
+    python -m app.timings --web-live [DIR]   # a live run of the class scene (3 s) in the
+                                             # browser against CPython numpy and numba, side
+                                             # by side (--save: results/web-live.json)
     python -m app.timings --ensemble [K]     # one class run against a class click of K runs
                                              # (default 4) on the cores, side by side: what
                                              # the dashboard's default K is chosen from
@@ -232,6 +235,25 @@ def web_times(rows, folder):
         srv.server_close()
 
 
+def web_live_times(rows, folder, save=False):
+    """`app.web.livebench.measure` as rows (and with ``save`` results/web-live.json)."""
+    from .web import livebench
+    d = livebench.measure(folder, chromium=CHROMIUM, args=CHROMIUM_ARGS)
+    base = d["rows"][1]["ms_per_step"]
+    for r in d["rows"]:
+        _row(rows, f"live run, {r['path']}", r["ms_per_step"], "ms", f"per step, "
+             f"{r['ms_per_step'] / base:.2f}x CPython numpy; {r['steps']} steps; peak ratio "
+             f"{r['peaks'].get('peak_ratio')}")
+    br = d["browser"]
+    _row(rows, "live mode usable (click to numpy loaded)", br["ready_s"])
+    _row(rows, "live run from the click to its result", br["page_seconds"])
+    _row(rows, "live run frames bitwise equal to CPython's", str(d["bitwise_equal_frames"]),
+         "", f"of {d['frames']} (to t = {d['bitwise_equal_to_s']} s)")
+    if save:
+        from benchmarks.readme import save as save_result
+        _row(rows, "written", "-", "", str(save_result(livebench.NAME, d)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m app.timings", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -240,17 +262,29 @@ def main(argv=None) -> int:
     ap.add_argument("--dashboard", action="store_true", help="time the Voila dashboard")
     ap.add_argument("--web", nargs="?", const=str(ROOT / "app/web/build"), default=None,
                     metavar="DIR", help="time the built web page (default app/web/build)")
+    ap.add_argument("--web-live", nargs="?", const=str(ROOT / "app/web/build"), default=None,
+                    metavar="DIR", help="a live run in the browser against CPython numpy and "
+                                        "numba (a build with numpy's wheel, default "
+                                        "app/web/build)")
+    ap.add_argument("--save", action="store_true",
+                    help="with --web-live: write results/web-live.json (the README's block)")
     ap.add_argument("--ensemble", nargs="?", type=int, const=4, default=None, metavar="K",
                     help="a single class run against a click of K runs (default 4)")
     ap.add_argument("--workers", type=int, default=None,
                     help="with --ensemble: worker processes (default every core)")
     args = ap.parse_args(argv)
-    everything = not (args.notebooks or args.dashboard or args.web or args.ensemble)
+    everything = not (args.notebooks or args.dashboard or args.web or args.ensemble
+                      or args.web_live)
     web = args.web or (str(ROOT / "app/web/build") if everything else None)
     if (args.dashboard or args.web or everything) and not os.path.exists(CHROMIUM):
         ap.error(f"Chromium not found at {CHROMIUM} (set MPS_CHROMIUM)")
     if args.web and not (Path(args.web) / "index.html").exists():
         ap.error(f"--web={args.web} holds no built page: run `python -m app.web build`")
+    if args.web_live and not (Path(args.web_live) / "site.json").exists():
+        ap.error(f"--web-live={args.web_live} holds no built page: run "
+                 f"`python -m app.web build`")
+    if args.web_live and not os.path.exists(CHROMIUM):
+        ap.error(f"Chromium not found at {CHROMIUM} (set MPS_CHROMIUM)")
     rows = []
     try:
         if args.notebooks or everything:
@@ -263,6 +297,11 @@ def main(argv=None) -> int:
             web_times(rows, web)
         elif web:
             rows.append(("web page", "-", "", f"no build in {web}: python -m app.web build"))
+        if args.web_live:
+            try:
+                web_live_times(rows, args.web_live, args.save)
+            except ValueError as e:       # a page built without numpy's wheel
+                ap.error(f"--web-live: {e}")
     except KeyboardInterrupt:
         rows.append(("(interrupted)", "-", "", ""))
     load = os.getloadavg()

@@ -395,3 +395,11 @@ def add_parser(subparsers):
                         "results/NAME.json first, with this checkout's provenance")
     p.set_defaults(func=main)
     return p
+
+
+def _render_web_live(d: dict) -> str:  # the web page's live mode (app/web/livebench.py)
+    from app.web.livebench import render
+    return render(d)
+
+
+register("web-live", _render_web_live)
