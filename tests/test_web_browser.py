@@ -321,8 +321,8 @@ def _fake_numpy_wheel():
 
 
 def test_worker_reaches_the_engine_when_a_numpy_loads(booted, site):
-    """The live path past the numpy check, with a fake numpy served in place of the real
-    one (none can be had here): the worker boots Pyodide, loads "numpy", reports it,
+    """The live path of a full distribution (``--pyodide-url``: numpy from its lock), with
+    a fake numpy served in place of the real one: the worker boots Pyodide, loads "numpy", reports it,
     unpacks live.zip and runs `app.web.live.run_live`, whose first numpy use fails: the
     page must show that failure as a live-run error and stay in explore mode."""
     pg, rec = booted

@@ -10,9 +10,9 @@ here, numpy 2.4 on x86-64, against numpy 2.6.0rc1 in WebAssembly): its frames (p
 quantised to 1 mm, the bundle's format), hydrographs and peaks must be bitwise equal.  That
 holds for short runs only: the two numpys round differently in the last bit (SIMD
 reductions on x86-64, none in WebAssembly), and the flow amplifies the difference until,
-after about a second of simulated time, a particle's millimetre changes (measured: equal
-frames to 1.0 s; at 3 s one particle more or fewer through the weir in its peak's 0.1 s
-window).  So CI runs ``T_LIVE`` s; `python -m app.timings --web-live` runs the full 3 s and
+after about a second of simulated time, a particle's millimetre changes (at 3 s: one
+particle more or fewer through the weir in its peak's 0.1 s window; where the frames part
+is in results/web-live.json).  So CI runs ``T_LIVE`` s; `python -m app.timings --web-live` runs the full 3 s and
 reports where the two part.
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the CI live run [s]: about 250 steps (10-30 s in the browser on 2 cores), inside the
-#: time the browser and CPython stay bitwise equal (measured to 1.0 s)
+#: time the browser and CPython stay bitwise equal (results/web-live.json)
 T_LIVE = 0.5
 SLOPE, POND = 12.5, True            # off the bundle's grid: the worker really runs
 #: hang guards, not limits: Pyodide + numpy start in 4-25 s on this machine  # hang guard
