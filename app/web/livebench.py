@@ -191,7 +191,7 @@ def render(d: dict) -> str:
                 f"{br['ready_s']:.1f} s; the whole {sc['t_end']:g} s run from the click: "
                 f"{br['page_seconds']:.0f} s (the page itself was ready "
                 f"{br['boot_s']:.1f} s after opening); requests outside 127.0.0.1: "
-                f"{br['outside_requests']}.  A minute of stepping in this browser "
+                f"{br['outside_requests']}.  A minute of stepping in this browser, at that load, "
                 f"simulates {per_min:.1f} s of the scene.  The browser's frames equal CPython's bit for "
                 f"bit (positions to 1 mm) "
                 + ("for the whole run." if d["all_equal"] else
