@@ -82,20 +82,10 @@ def cpython_run():
     return page.single_run(live.run_live(SLOPE, POND, T_LIVE))
 
 
-def open_live_page(browser, base, site_patch=None, routes=()):
-    """A fresh context on the page; ``site_patch`` changes site.json's numpy_wheel entry
-    (a page built otherwise), ``routes`` are (pattern, handler) served instead."""
+def open_live_page(browser, base):
+    """A fresh context on the page, every request recorded."""
     context = browser.new_context(viewport={"width": 1280, "height": 900})
     rec = Recorder(context, base)
-    if site_patch is not None:
-        def site_route(route):
-            resp = route.fetch()
-            site = json.loads(resp.text())
-            site["numpy_wheel"] = site_patch
-            route.fulfill(response=resp, body=json.dumps(site))
-        context.route("**/site.json", site_route)
-    for pattern, handler in routes:
-        context.route(pattern, handler)
     pg = context.new_page()
     pg.on("pageerror", lambda e: rec.errors.append(str(e)))
     pg.goto(base)
@@ -208,37 +198,62 @@ def test_live_run_can_be_cancelled_and_bad_input_leaves_the_page_working(browser
 WRONG_ABI = "numpy-2.6.0rc1-cp313-cp313-pyemscripten_2025_0_wasm32.whl"
 
 
+@pytest.fixture(scope="module")
+def notice_page(browser, live_server):
+    """One context for the notice cases: site.json's numpy_wheel entry and worker.mjs are
+    served as ``state`` says, and each case reloads the page (a warm boot)."""
+    state = {"patch": None, "worker_404": False}
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    rec = Recorder(context, live_server)
+
+    def site_route(route):
+        resp = route.fetch()
+        site = json.loads(resp.text())
+        if state["patch"] is not None:
+            site["numpy_wheel"] = state["patch"]
+        route.fulfill(response=resp, body=json.dumps(site))
+
+    def worker_route(route):
+        if state["worker_404"]:
+            route.fulfill(status=404, body="gone")
+        else:
+            route.continue_()
+    context.route("**/site.json", site_route)
+    context.route("**/worker.mjs", worker_route)
+    pg = context.new_page()
+    pg.on("pageerror", lambda e: rec.errors.append(str(e)))
+    yield pg, rec, state
+    context.close()
+
+
 @pytest.mark.parametrize("case", ["no wheel", "wrong abi", "not on the server",
                                   "worker does not start"])
-def test_what_is_missing_is_said_and_explore_mode_stays(browser, live_server, case):
+def test_what_is_missing_is_said_and_explore_mode_stays(notice_page, live_server, case):
     """A page built without the wheel, one pointing at a wheel of another ABI, one whose
     wheel is not on its server, one whose worker cannot be loaded: each notice says what
     is missing and how to build it, and explore mode keeps working."""
-    patch, routes = None, ()
-    if case == "no wheel":
-        patch = {"file": None, "why": "the build could not fetch numpy's wheel (pip: no "
-                                      "network)"}
-    elif case == "wrong abi":
-        patch = {"file": f"./pyodide/{WRONG_ABI}"}
-    elif case == "not on the server":
-        patch = {"file": "./pyodide/numpy-9.9.9-cp314-cp314-pyemscripten_2026_0_wasm32.whl"}
-    else:
-        routes = [("**/worker.mjs", lambda route: route.fulfill(status=404, body="gone"))]
-    context, pg, rec = open_live_page(browser, live_server, site_patch=patch, routes=routes)
-    try:
-        start_live(pg, t_end=0.05)
-        state, text = wait_live_end(pg)
-        assert state == "unavailable", text
-        assert "Live mode is not available" in text and "explore mode" in text
-        assert "python -m app.web build" in text
-        want = {"no wheel": "could not fetch numpy's wheel",
-                "wrong abi": "does not fit this Pyodide",
-                "not on the server": "not on this server",
-                "worker does not start": "worker (worker.mjs) did not start"}[case]
-        assert want in text, text
-        if case == "wrong abi":
-            assert "needs cp314" in text and "pyemscripten_2026_0_wasm32" in text
-        explore_still_works(pg)
-        assert rec.outside == [] and rec.errors == []
-    finally:
-        context.close()
+    pg, rec, state = notice_page
+    state["patch"] = {
+        "no wheel": {"file": None, "why": "the build could not fetch numpy's wheel (pip: "
+                                          "no network)"},
+        "wrong abi": {"file": f"./pyodide/{WRONG_ABI}"},
+        "not on the server": {"file": "./pyodide/numpy-9.9.9-cp314-cp314-"
+                                      "pyemscripten_2026_0_wasm32.whl"},
+    }.get(case)
+    state["worker_404"] = case == "worker does not start"
+    pg.goto(live_server)
+    wait_ready(pg)
+    start_live(pg, t_end=0.05)
+    state_, text = wait_live_end(pg)
+    assert state_ == "unavailable", text
+    assert "Live mode is not available" in text and "explore mode" in text
+    assert "python -m app.web build" in text
+    want = {"no wheel": "could not fetch numpy's wheel",
+            "wrong abi": "does not fit this Pyodide",
+            "not on the server": "not on this server",
+            "worker does not start": "worker (worker.mjs) did not start"}[case]
+    assert want in text, text
+    if case == "wrong abi":
+        assert "needs cp314" in text and "pyemscripten_2026_0_wasm32" in text
+    explore_still_works(pg)
+    assert rec.outside == [] and rec.errors == []
