@@ -17,29 +17,15 @@ TEXTBOOK = ("Koshizuka, Shibata, Murotani, Introduction to Particle Methods (Mar
 PAPER = "Arai, Murata, Kanehara (Meijo University), the surge-over-a-weir paper, Section 3"
 
 #: PPE source terms (`Params.source`), pressure gradients (`Params.gradient`), forms
-#: of the compressibility term (`Params.compressibility_form`) and the PPE's Laplacian
-#: (`Params.laplacian`); see mps/physics/pressure.py and mps/physics/operators.py for
-#: each one's equation
-SOURCES = ("textbook", "mixed", "hs", "hs-ecs")
-GRADIENTS = ("textbook", "cmps")
-COMPRESSIBILITY_FORMS = ("textbook", "quasi-compressible")
-LAPLACIANS = ("textbook", "higher-order")
+#: of the compressibility term (`Params.compressibility_form`), the PPE's Laplacian
+#: (`Params.laplacian`) and the named pressure schemes (`SCHEMES`: the changes to `Params`
+#: each makes; the benchmark's scheme table, the dashboard's menu, the stability and
+#: hard-case tests use these names): one table, `mps.schemes.table`; see mps/schemes/
+#: for each source term's equation
+from mps.schemes.table import (COMPRESSIBILITY_FORMS, GRADIENTS, LAPLACIANS,  # noqa: E402
+                               SCHEMES, SOURCES)
 #: the textbook program's artificial compressibility [1/Pa]
 TEXTBOOK_COMPRESSIBILITY = 0.45e-9
-
-#: The pressure schemes by name: the changes to `Params` each one makes (the benchmark's
-#: scheme table, the dashboard's menu, the stability and hard-case tests use these names)
-SCHEMES = {
-    "textbook": dict(),
-    "mixed+QC": dict(source="mixed", mixed_weight=0.02, compressibility=1e-7),
-    "mixed+QC-partner": dict(source="mixed", mixed_weight=0.02, compressibility=1e-7,
-                             compressibility_form="quasi-compressible"),
-    "hs": dict(source="hs"),
-    "hs-ecs": dict(source="hs-ecs"),
-    "textbook+CMPS": dict(gradient="cmps"),
-    "hs-ecs+HL": dict(source="hs-ecs", laplacian="higher-order"),
-    "hs-ecs+HL+CMPS": dict(source="hs-ecs", laplacian="higher-order", gradient="cmps"),
-}
 
 
 #: Recommended presets by name (`Params.preset`): each is one of the named schemes above;

@@ -75,7 +75,7 @@ def _choices(name):
     return next(f for f in dataclasses.fields(Params) if f.name == name).metadata["choices"]
 
 
-SOURCES = _choices("source")
+SOURCES = tuple(_choices("source"))
 OPTIONS = [dict(source=s, idle_walls=i, adaptive_dt=a)
            for s, i, a in itertools.product(SOURCES, (False, True), (False, True))]
 # the other scheme options (issue 18), read from the metadata like the sources: every
@@ -87,7 +87,7 @@ OPTIONS = [dict(source=s, idle_walls=i, adaptive_dt=a)
 for g in _choices("gradient")[1:]:
     OPTIONS += [dict(source=s, gradient=g, idle_walls=False, adaptive_dt=False)
                 for s in SOURCES]
-    OPTIONS += [dict(source=SOURCES[-1], gradient=g, idle_walls=True, adaptive_dt=True)]
+    OPTIONS += [dict(source="hs-ecs", gradient=g, idle_walls=True, adaptive_dt=True)]
 for form in _choices("compressibility_form")[1:]:
     OPTIONS += [dict(source=src, compressibility=1e-7, compressibility_form=form,
                      idle_walls=False, adaptive_dt=a)

@@ -45,6 +45,7 @@ from mps.fast.sparse import assemble, assemble_blocks, x_cuts, gather_rows
 from mps.fast.thread_guard import ThreadGuard
 from mps.physics.operators import DIM
 from mps.physics.step import State, StepInfo
+from mps.schemes import source_term
 
 
 class NumbaBackend:
@@ -235,7 +236,8 @@ class NumbaBackend:
         # 4-10 at r**
         coff, cand = self.candidate_list(pos2, kind, awake)
         off, offn, nbr, inv = self.off, self.offn, self.nbr, self.inv
-        mixed = P.source == "mixed"
+        term = source_term(P.source)          # the scheme's object (mps/schemes/)
+        mixed = term.fused == "mixed"
         args = (pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta, mixed,
                 P.gamma, P.mixed_weight, dt, off, offn, nbr, inv, self.tmpj, self.tmpd,
                 self.n_star, self.bc, self.b_all)
@@ -247,9 +249,9 @@ class NumbaBackend:
         # the schemes of issue 18: the HS/ECS source replaces the textbook one, the
         # quasi-compressible partner is added (serial kernels, also on threads)
         p_state = np.ascontiguousarray(state.p, dtype=float)
-        if P.source in ("hs", "hs-ecs"):
-            stages.hs_source(pos2, vel2, kind, self.bc, off, offn, nbr, inv, P.re_n, C.n0_n,
-                             dt, self.n_star, P.source == "hs-ecs", self.b_all)
+        if term.compiled is not None:
+            term.compiled(pos2, vel2, kind, self.bc, off, offn, nbr, inv, P, C, dt,
+                          self.n_star, self.b_all)
         if P.compressibility_form == "quasi-compressible":
             stages.quasi_compressible(self.bc, p_state, P.compressibility / (dt * dt),
                                       self.b_all)

@@ -24,6 +24,7 @@ from mps.physics import pressure as ppe
 from mps.physics.kernel import reference_density, reference_lambda
 from mps.physics.neighbors import neighbor_pairs, NeighborCache
 from mps.physics.kinds import FLUID, WALL, DUMMY, GHOST
+from mps.schemes import source_term
 @dataclass(frozen=True)
 class Constants:
     """Lattice constants of a run: Eqs. (4) and (7) at the run's l0 and radii."""
@@ -109,25 +110,14 @@ def pressure_source(name, pairs_lap, bc, n_star, kind, vel_star, params, consts,
     """Step 6: the right-hand side b of Eq. (8) by the scheme ``name`` (Params.source).
 
     'textbook' `mps.physics.pressure.source_term`; 'mixed' `mixed_source_term`; 'hs'
-    `hs_source_term`; 'hs-ecs' `hs_source_term` + `ecs_term`.  The velocity terms sum over
+    `hs_source_term`; 'hs-ecs' `hs_source_term` + `ecs_term` (each a module of
+    `mps.schemes`, found in its table `mps.schemes.table`).  The velocity terms sum over
     the non-dummy neighbours within re_n (``pairs_lap`` within re_n) with u* of fluid
     particles and zero for walls.
     """
-    if name == "textbook":
-        return ppe.source_term(bc, n_star, consts.n0_n, dt, params.gamma)
-    pairs_n = pairs_lap.within(params.re_n)
-    u = np.where((kind == FLUID)[:, None], vel_star, 0.0)
-    if name == "mixed":
-        div = ops.divergence(pairs_n, u, params.re_n, consts.n0_n, len(kind))
-        return ppe.mixed_source_term(bc, n_star, consts.n0_n, div, dt, params.mixed_weight)
-    dndt = ops.number_density_rate(pairs_n, u, params.re_n, len(kind))
-    b = ppe.hs_source_term(bc, dndt, consts.n0_n, dt)
-    if name == "hs-ecs":
-        b = b + ppe.ecs_term(bc, n_star, dndt, consts.n0_n, dt)
-    elif name != "hs":
-        raise ValueError(f"source={name!r} is not allowed; source must be one of "
-                         f"'textbook', 'mixed', 'hs', 'hs-ecs'")
-    return b
+    # each scheme is a registered object (mps/schemes/): its numpy function computes b
+    term = source_term(name)
+    return term.numpy(pairs_lap, bc, n_star, kind, vel_star, params, consts, dt)
 
 
 def pressure_step(pairs_lap, n_star, kind, vel_star, p_prev, params, consts, dt,
