@@ -43,8 +43,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mps.ensemble.member import JITTER, MemberSpec, check_count, check_workers, factory
-from mps.ensemble.member import build as build_member
+from mps.ensemble.member import JITTER, MemberSpec, check_count, check_workers
+from mps.run import RunSpec as EngineRunSpec, class_spec, weir_spec
 from mps.errors import Cancelled, SimulationUnstable
 from mps.driver.hydrograph import peaks
 from mps.output.result import Result
@@ -89,30 +89,31 @@ class Resolution:
     name: str
     label: str
     short: str
-    #: the scene factory (a name of `mps.ensemble.member.SCENES`) and its keywords at this
-    #: resolution: a run is `mps.ensemble.member.build` of that, so the single run and an
-    #: ensemble's member 0 are one scene by construction
-    scene: str
-    fixed: dict
+    #: the run spec of this resolution: ``spec(slope_deg=, pond=, **changes)`` is an
+    #: `mps.run.RunSpec` of the registry's weir (`mps.run.class_spec` or `weir_spec`), so
+    #: the single run and an ensemble's member 0 are one scene by construction
+    spec: object
     #: seconds per particle-step assumed before this machine has measured one (numba, one
     #: thread, measured on the 2-core development machine: `python -m mps bench --full`,
     #: 2026-12-15, weir rows at dt <= 1 ms)
     default_rate: float
 
-    def kwargs(self, slope_deg, pond, **changes) -> dict:
-        return dict(self.fixed, slope_deg=float(slope_deg), pond=bool(pond), **changes)
+    def run(self, slope_deg, pond, **changes) -> EngineRunSpec:
+        """The `mps.run.RunSpec` at this resolution (``changes``: `Params` fields and the
+        spec's own fields, e.g. ``scheme``, ``count``)."""
+        return self.spec(slope_deg=float(slope_deg), pond=bool(pond), **changes)
 
     def build(self, slope_deg, pond, **changes):
-        return factory(self.scene)(**self.kwargs(slope_deg, pond, **changes))
+        return self.run(slope_deg, pond, **changes).build()
 
 
 RESOLUTIONS = {
-    "class": Resolution("class", "class scene (l0 = 0.04 m)", "class", "class_scene", {},
+    "class": Resolution("class", "class scene (l0 = 0.04 m)", "class", class_spec,
                         0.85e-6),
     "fine": Resolution("fine", "finer (l0 = 0.03 m, class switches)", "l0 0.03",
-                       "class_scene", {"l0": 0.03}, 1.1e-6),
+                       functools.partial(class_spec, l0=0.03), 1.1e-6),
     "paper": Resolution("paper", "paper (l0 = 0.02 m, whole channel)", "paper",
-                        "weir_surge", {"l0": 0.02}, 1.1e-6),
+                        functools.partial(weir_spec, l0=0.02), 1.1e-6),
 }
 #: a typical top speed of the surge [m/s] (about 3 m/s in the class scene's runs), used only
 #: to guess how many steps an adaptive time step takes
@@ -168,24 +169,27 @@ class RunSpec:
         check_count(self.ensemble, "ensemble")
         return self
 
-    def member(self, index: int = 0, backend: str = "numba") -> MemberSpec:
-        """Member ``index`` of this run's ensemble as `mps.ensemble` runs it."""
+    def run(self, backend: str = "numba") -> EngineRunSpec:
+        """What the controls ask for as the engine's one run spec (`mps.run.RunSpec`): the
+        registry's weir at this resolution, the scheme's changes, t_end and the ensemble."""
         self.check()
         kw = {} if self.dt is None else dict(dt=float(self.dt))
         if self.adaptive is not None:
             kw["adaptive_dt"] = bool(self.adaptive)
-        res = RESOLUTIONS[self.resolution]
-        return MemberSpec(scene=res.scene, scene_kwargs=res.kwargs(self.slope_deg, self.pond,
-                                                                   **kw),
-                          t_end=float(self.t_end), index=int(index), seed=int(self.seed),
-                          jitter=JITTER, params=dict(SCHEMES[self.scheme]), backend=backend)
+        return RESOLUTIONS[self.resolution].run(
+            self.slope_deg, self.pond, **kw, scheme=self.scheme, t_end=float(self.t_end),
+            count=self.ensemble, seed=int(self.seed), jitter=JITTER, backend=backend)
+
+    def member(self, index: int = 0, backend: str = "numba") -> MemberSpec:
+        """Member ``index`` of this run's ensemble as `mps.ensemble` runs it."""
+        return MemberSpec(run=self.run(backend), index=int(index))
 
     def members(self, backend: str = "numba") -> list:
         return [self.member(i, backend) for i in range(self.ensemble)]
 
     def scene(self):
         """The run's scene: member 0 of its ensemble (the scene as built, unperturbed)."""
-        return build_member(self.member(0))
+        return self.run().build()
 
     def step(self) -> float:
         """The time step this run uses [s] (its largest step when adaptive)."""

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 import shutil
 import tempfile
 import threading
@@ -35,6 +34,7 @@ import numpy as np
 
 from mps.ensemble import ensemble_stats, execute
 from mps.ensemble.member import JITTER, PEAK_KEYS, run_member
+from mps.output.atomic import write_atomic
 from mps.ensemble.stats import pond_effect
 from mps.errors import Cancelled, SimulationUnstable
 
@@ -53,10 +53,8 @@ def dashboard_member(spec, folder: str) -> dict:
     flag = folder / "cancel"
 
     def progress(t, t_end, step, wall):
-        tmp = folder / f".{spec.index}.tmp"
         try:
-            tmp.write_text(json.dumps(dict(t=float(t), t_end=float(t_end))))
-            os.replace(tmp, prog)
+            write_atomic(prog, json.dumps(dict(t=float(t), t_end=float(t_end))), text=True)
         except OSError:
             pass
 

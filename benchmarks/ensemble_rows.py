@@ -31,6 +31,7 @@ import os
 import time
 
 from mps.ensemble.member import member_specs, run_member, warm, worker_facts
+from mps.run import class_spec
 
 
 def ping(spec):
@@ -84,8 +85,8 @@ def benchmark_rows(count=4, workers=2, t_end=3.0, seed=0, dask=True, probe=None)
     start, stop = probe if probe is not None else loadavg_probe()
     specs = []
     for tag, pond in (("pond", True), ("no_pond", False)):
-        specs += member_specs("class_scene", dict(pond=pond, slope_deg=10.0), count=count,
-                              t_end=t_end, seed=seed, tag=tag)
+        specs += member_specs(class_spec(10.0, pond, count=count, t_end=t_end, seed=seed,
+                                         backend="numba"), tag=tag)
     n = len(specs)
     load_before = os.getloadavg()[0]
     t = time.perf_counter()

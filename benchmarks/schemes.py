@@ -282,8 +282,9 @@ def weir_rows(changes, l0, count, workers=None, t_end=3.0, adaptive_dt=True, see
     the wall time per member."""
     from mps.ensemble import run_pair
     params = dict(changes, adaptive_dt=adaptive_dt)
-    pair = run_pair("weir_surge", dict(l0=l0), count=count, t_end=t_end, seed=seed,
-                    params=params, workers=workers)
+    from mps.run import weir_spec
+    pair = run_pair(weir_spec(l0=l0, count=count, t_end=t_end, seed=seed, changes=params),
+                    workers=workers)
     out = dict(l0=l0, count=count, adaptive_dt=adaptive_dt)
     for tag in ("pond", "no_pond"):
         st = pair[tag]
@@ -324,11 +325,11 @@ def scheme_table(schemes=None, l0s=(0.02,), count=4, workers=None, backend="numb
                 rows=[])
     def save():
         if out is not None:
+            from mps.output.atomic import file_mode, write_atomic
             from mps.output.result import jsonable
-            tmp = f"{out}.tmp"
-            with open(tmp, "w", encoding="utf-8") as f:
-                json.dump(data, f, indent=1, sort_keys=True, default=jsonable)
-            os.replace(tmp, out)
+            write_atomic(out, lambda f: json.dump(data, f, indent=1, sort_keys=True,
+                                                  default=jsonable),
+                         text=True, suffix=".json", mode=file_mode())
 
     for name in names:
         ch = TABLE_SCHEMES[name]

@@ -126,6 +126,7 @@ def ensemble_check(levers=CLASS_LEVERS, names=CHECKED_LEVERS, count=4, workers=2
     sqrt(sd1^2/K1 + sd2^2/K2), and ``equal``: both differences within 2 standard errors
     (no evidence at K members that the lever moves the peaks)."""
     from mps.ensemble.member import member_specs
+    from mps.run import class_spec
     if execute is None:
         from mps.ensemble import execute
     fz = FROZEN_CLASS["params"]
@@ -133,8 +134,8 @@ def ensemble_check(levers=CLASS_LEVERS, names=CHECKED_LEVERS, count=4, workers=2
         (f"lever: {n}", dict(fz, **p)) for n, p, b, _ in levers if n in names and not b]
     rows = []
     for name, params in sets:
-        specs = member_specs("class_scene", dict(pond=True, slope_deg=10.0), count=count,
-                             t_end=t_end, seed=seed, params=params, tag="pond")
+        specs = member_specs(class_spec(10.0, True, count=count, t_end=t_end, seed=seed,
+                                        changes=params, backend="numba"), tag="pond")
         recs = execute(specs, workers=workers)
         ok = [r for r in recs if r.get("status") == "ok"]
         ratio, ratio_sd = _mean_sd([r.get("peak_ratio") for r in ok])

@@ -18,12 +18,18 @@ import math
 import os
 import subprocess
 import sys
-import tempfile
 import time
 
 from mps.ensemble import check_options, ensemble_stats, execute
 from mps.ensemble.member import JITTER, member_specs, run_member
 from mps.ensemble.stats import pond_effect
+from mps.output.atomic import file_mode, write_atomic
+from mps.run import class_spec, weir_spec
+
+#: the sweep's scenes (``--scene``): each a function of flat keywords to an `mps.run.RunSpec`
+#: of the registry's weir (the full scene as ``python -m mps weir`` runs it, or the class
+#: scene's reduced resolution)
+SCENES = {"weir_surge": weir_spec, "class_scene": class_spec}
 
 PONDS = {"both": (True, False), "on": (True,), "off": (False,)}
 L0_RANGE = (0.005, 0.2)
@@ -64,13 +70,16 @@ def tag(l0, pond) -> str:
 def plan(l0s, pond="both", count=8, *, seed=0, jitter=JITTER, t_end=3.0,
          scene="weir_surge", scene_kwargs=None, params=None, backend="numba"):
     """The sweep's member specs, l0 by l0 (coarsest first as given), pond before no pond."""
+    if scene not in SCENES:
+        raise ValueError(f"scene={scene!r} is not known; scene must be one of "
+                         f"{', '.join(SCENES)}")
     specs = []
     for l0 in check_l0s(l0s):
         for p in PONDS[check_pond(pond)]:
             kw = dict(scene_kwargs or {}, l0=l0, pond=p)
-            specs += member_specs(scene, kw, count=count, t_end=t_end, seed=seed,
-                                  jitter=jitter, params=params, backend=backend,
-                                  tag=tag(l0, p))
+            run = SCENES[scene](**kw, changes=params, t_end=t_end, count=count, seed=seed,
+                                jitter=jitter, backend=backend)
+            specs += member_specs(run, tag=tag(l0, p))
     return specs
 
 
@@ -80,18 +89,8 @@ def member_path(out, spec) -> str:
 
 def write_json(path, obj):
     """Write ``obj`` as JSON to ``path`` atomically (a temporary file beside it, renamed)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomic(path, lambda fh: json.dump(obj, fh, indent=1), text=True,
+                        suffix=".json")
 
 
 def load_done(out, specs):
@@ -196,9 +195,8 @@ def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
                  this_run=dict(members_run=len(todo), wall_seconds=wall),
                  created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     write_json(os.path.join(out, "convergence.json"), table)
-    with open(os.path.join(out, "convergence.md.tmp"), "w", encoding="utf-8") as fh:
-        fh.write(markdown(table))
-    os.replace(os.path.join(out, "convergence.md.tmp"), os.path.join(out, "convergence.md"))
+    write_atomic(os.path.join(out, "convergence.md"), markdown(table), text=True,
+                 suffix=".md", mode=file_mode())
     if plot:
         try:
             plot_convergence(table, os.path.join(out, "convergence.png"))
@@ -219,8 +217,8 @@ def read_members(out):
             with open(os.path.join(folder, name), encoding="utf-8") as fh:
                 d = json.load(fh)
             saved.append((MemberSpec.from_dict(d["spec"]), d["record"]))
-    saved.sort(key=lambda sr: (-sr[0].scene_kwargs["l0"], not sr[0].scene_kwargs["pond"],
-                               sr[0].index))
+    saved.sort(key=lambda sr: (-sr[0].run.params_dict["l0"],
+                               not sr[0].run.options_dict["pond"], sr[0].index))
     return [s for s, _ in saved], [r for _, r in saved]
 
 
@@ -229,7 +227,7 @@ def convergence(specs, records, *, seed, jitter, resamples=2000) -> dict:
     wall time per member."""
     rows = {}
     for spec, rec in zip(specs, records):
-        l0, p = spec.scene_kwargs["l0"], spec.scene_kwargs["pond"]
+        l0, p = spec.run.params_dict["l0"], spec.run.options_dict["pond"]
         rows.setdefault(l0, {}).setdefault("pond" if p else "no_pond", []).append(rec)
     out = []
     for l0, parts in rows.items():

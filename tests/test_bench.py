@@ -343,7 +343,7 @@ def _fake_members(specs, workers):
     0.1 with a larger step; the inflow peak 0.4."""
     out = []
     for s in specs:
-        q = 0.5 + 0.01 * s.index - (0.1 if s.params.get("dt", 0.002) > 0.002 else 0.0)
+        q = 0.5 + 0.01 * s.index - (0.1 if s.run.changes_dict.get("dt", 0.002) > 0.002 else 0.0)
         out.append(dict(index=s.index, status="ok", peak_q_weir=q, peak_ratio=q / 0.4,
                         wall_seconds=1.0))
     return out

@@ -776,11 +776,11 @@ def fake_members(tiny_run, calls, status=None):
     status = status or {}
 
     def execute(specs, *, workers, backend, on_result, fn):
-        calls.append([s.to_dict() for s in specs])
+        calls.append([dict(s.to_dict(), jitter=s.jitter) for s in specs])
         out = []
         for s in specs:
             q = np.asarray(tiny_run.extra["q_count_smooth"]) * (1 + 0.1 * s.index)
-            weir = (0.50 + 0.01 * s.index) if s.scene_kwargs["pond"] else 0.30 + 0.02 * s.index
+            weir = (0.50 + 0.01 * s.index) if s.run.options_dict["pond"] else 0.30 + 0.02 * s.index
             rec = dict(index=s.index, seed=s.seed, jitter=s.jitter, tag=s.tag, status="ok",
                        message="", peak_q_in=0.40, t_peak_in=1.0, peak_q_weir=weir,
                        t_peak_weir=1.5, peak_ratio=weir / 0.40,
@@ -898,7 +898,7 @@ def test_the_scheme_menu_offers_the_schemes_by_name_and_changes_the_run(tmp_path
         params = spec.scene().params
         for field, value in changes.items():
             assert getattr(params, field) == value, (name, field)
-        assert all(m.params == changes for m in spec.members())     # every member
+        assert all(m.run.changes_dict == changes for m in spec.members())     # every member
         key, desc = dash_mod._key_and_description(spec, spec.scene(), d.backend)
         assert desc["dashboard"]["scheme"] == name
         keys.add(key)

@@ -20,7 +20,8 @@ import pytest
 from helpers import free_port
 from mps.ensemble import (check_options, ensemble_stats, execute, member_specs, run_member,
                           run_pair)
-from mps.ensemble.member import build, perturb, factory, JITTER
+from mps.ensemble.member import build, perturb, JITTER
+from mps.run import weir_spec
 from mps.ensemble.stats import describe, pond_effect
 from mps.physics.kinds import FLUID
 
@@ -30,8 +31,8 @@ T_END = 2.0
 
 
 def tiny_specs(count=2, pond=True, tag="t", seed=3, jitter=JITTER, **kw):
-    return member_specs("weir_surge", dict(TINY, pond=pond), count=count, t_end=T_END,
-                        seed=seed, jitter=jitter, tag=tag, **kw)
+    return member_specs(weir_spec(**TINY, pond=pond, count=count, t_end=T_END, seed=seed,
+                                  jitter=jitter, backend="numba", **kw), tag=tag)
 
 
 def comparable(rec):
@@ -75,7 +76,8 @@ def raise_for_one(spec):
 
 # ---------------------------------------------------------------------------------------
 def test_member_zero_is_the_scene_and_the_jitter_has_the_asked_size():
-    base = factory("weir_surge")(**dict(TINY, pond=True))
+    from mps.scenes.weir import weir_surge
+    base = weir_surge(**dict(TINY, pond=True))
     specs = tiny_specs(count=3, jitter=0.05)
     s0, s1, s2 = (build(s) for s in specs)
     assert np.array_equal(s0.pos, base.pos)
@@ -92,7 +94,9 @@ def test_member_zero_is_the_scene_and_the_jitter_has_the_asked_size():
 
 def test_prefix_property_member_i_depends_only_on_seed_and_index():
     small, big = tiny_specs(count=3), tiny_specs(count=6)
-    assert small == big[:3]
+    # the same run but for K, the same indices
+    assert [(s.index, s.run.with_(count=6)) for s in small] == [(b.index, b.run)
+                                                                for b in big[:3]]
     for a, b in zip(small, big):
         assert np.array_equal(build(a).pos, build(b).pos)
     other = tiny_specs(count=3, seed=4)
@@ -179,8 +183,10 @@ def test_pond_effect_bootstrap_is_seeded_and_matches_the_normal_theory():
 def test_bad_input_names_the_parameter(kw, name):
     with pytest.raises(ValueError, match=name):
         check_options(**kw)
-    with pytest.raises(ValueError, match=name):
-        run_pair("weir_surge", TINY, t_end=T_END, **kw)
+    with pytest.raises(ValueError, match=name):     # the run spec or the pool refuses it
+        spec_kw = {k: v for k, v in kw.items() if k in ("count", "seed", "jitter")}
+        run_pair(weir_spec(**TINY, t_end=T_END, **spec_kw),
+                 **{k: v for k, v in kw.items() if k not in spec_kw})
 
 
 def test_unreachable_scheduler_is_refused_within_10_s_naming_the_address():
@@ -252,7 +258,7 @@ def test_a_member_that_raises_is_failed_without_retry():
 
 
 def test_pair_gives_both_ensembles_and_the_pond_effect():
-    out = run_pair("weir_surge", TINY, count=2, t_end=T_END, seed=3, workers=2)
+    out = run_pair(weir_spec(**TINY, count=2, t_end=T_END, seed=3), workers=2)
     assert out["pond"]["finished"] == out["no_pond"]["finished"] == 2
     qp = [m["peak_q_weir"] for m in out["pond"]["members"]]
     qn = [m["peak_q_weir"] for m in out["no_pond"]["members"]]
@@ -343,10 +349,10 @@ def test_weir_ensemble_flags_and_summary():
     p.add_argument("--threads", type=int, default=1)
     cli.add_ensemble_flags(p)
     args = p.parse_args(["--ensemble", "2", "--workers", "2", "--seed", "3"])
-    s = cli.ensemble_summary(args, dict(TINY, pond=True), T_END)
+    s = cli.ensemble_summary(args, weir_spec(**TINY, pond=True, t_end=T_END))
     assert s["count"] == 2 and s["seed"] == 3 and len(s["members"]) == 2
     assert set(s["peak_ratio"]) == {"n", "mean", "sd", "min", "max", "lo90", "hi90"}
-    assert cli.ensemble_summary(p.parse_args([]), dict(TINY), T_END) is None
+    assert cli.ensemble_summary(p.parse_args([]), weir_spec(**TINY, t_end=T_END)) is None
     for argv, flag in ((["--ensemble", "2", "--surges", "2"], "--surges"),
                        (["--ensemble", "2", "--threads", "2"], "--threads")):
         with pytest.raises(ValueError, match=flag):

@@ -500,7 +500,7 @@ def test_bundle_stores_ensemble_statistics_equal_to_its_members(tmp_path, short_
                    status="ok", message="", peak_q_in=0.4, t_peak_in=1.0,
                    peak_q_weir=0.4 * r, t_peak_weir=1.5, peak_ratio=r,
                    hydrograph=dict(t=t, sections=[4.0, 6.02], q=q))
-        if spec.index == 2 and not spec.scene_kwargs["pond"]:
+        if spec.index == 2 and not spec.run.options_dict["pond"]:
             rec.update(status="unstable", message="run unstable at t=1.2 s",
                        peak_q_in=None, peak_q_weir=None, peak_ratio=None)
         return rec

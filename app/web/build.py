@@ -239,7 +239,7 @@ def bundle_member(spec, frame_interval, cache, ehash) -> dict:
     `mps.ensemble.member.run_member` records, each cached (`member_cache_path`)."""
     from mps.ensemble.member import PEAK_KEYS, run_member
     if spec.index == 0:
-        slope, pond = spec.scene_kwargs["slope_deg"], spec.scene_kwargs["pond"]
+        slope, pond = spec.run.options_dict["slope_deg"], spec.run.options_dict["pond"]
         info, blob, seconds, cached = compute_run(slope, pond, spec.t_end, frame_interval,
                                                   spec.backend, cache, ehash)
         meta, ok = info["meta"], info["meta"]["status"] == "ok"
@@ -323,6 +323,7 @@ def build_bundle(out: Path, slopes, t_end=T_END, frame_interval=FRAME_INTERVAL,
     returns a summary."""
     from mps.ensemble import execute
     from mps.ensemble.member import JITTER, check_count, member_specs
+    from mps.run import class_spec
     from .bundle import pack_runs
     ensemble = check_count(ensemble, "ensemble")
     backend = resolve_backend(backend)
@@ -330,8 +331,8 @@ def build_bundle(out: Path, slopes, t_end=T_END, frame_interval=FRAME_INTERVAL,
     ehash = engine_hash()
     scenes = [(s, pond) for pond in (True, False) for s in slopes]
     specs = [m for s, pond in scenes for m in member_specs(
-        "class_scene", dict(slope_deg=s, pond=pond), count=ensemble, t_end=t_end,
-        seed=seed, jitter=JITTER, backend=backend, tag=page.run_key(s, pond))]
+        class_spec(s, pond, count=ensemble, t_end=t_end, seed=seed, jitter=JITTER,
+                   backend=backend), tag=page.run_key(s, pond))]
     t0 = time.perf_counter()
     landed = []
 

@@ -13,10 +13,10 @@ anything (`FLOORS`), the simulated time and the step budget.
 from __future__ import annotations
 
 import argparse
-import math
 from dataclasses import fields, MISSING
 
 from mps.params import Params, check_positive
+from mps.run import T_END_MAX, steps_needed  # noqa: F401  (steps_needed: one place)
 
 #: lower bounds the command line adds to `Params`' ranges (the engine's API takes any
 #: positive value): (bound, unit, why)
@@ -26,8 +26,6 @@ FLOORS = {
     "l0": (1.0e-4, "m", "0.1 mm particles are far below the free-surface flows this model "
                         "is for, and past every particle budget"),
 }
-#: largest simulated time [s] (as `mps.driver.simulate.run` allows)
-T_END_MAX = 1.0e4
 #: default step budget of one run: fixed or adaptive, a run needs at least t_end / dt steps
 MAX_STEPS = 1_000_000
 BACKENDS = ("auto", "numpy", "numba")
@@ -154,9 +152,15 @@ def check_run_flags(args) -> None:
         raise ValueError(f"--max-steps: max_steps={args.max_steps} must be at least 1")
 
 
-def steps_needed(t_end: float, params) -> int:
-    """Steps of a run to ``t_end``: exactly, at a fixed dt; at least, with adaptive_dt."""
-    return int(math.ceil(t_end / params.dt - 1e-9))
+def spec_of(entry, args, **spec_fields):
+    """The command's run as one `mps.run.RunSpec`: the given `Params` flags (each checked,
+    the error naming the flag), the scene's options, ``--t-end`` (default: the scene's),
+    ``--backend``; ``spec_fields`` set the spec's other fields (e.g. the ensemble's)."""
+    from mps.run import make_spec
+    params = check_params(given(args, [f.name for f in fields(Params)]))
+    options = given(args, [o.name for o in entry.options])
+    return make_spec(entry.name, options, params,
+                     **dict(dict(t_end=args.t_end, backend=args.backend), **spec_fields))
 
 
 def check_times(t_end: float, params, max_steps: int) -> int:

@@ -71,19 +71,15 @@ def run_scene(entry, views, args) -> int:
     from mps.driver.simulate import run, numba_available
     from mps.errors import SimulationUnstable, Cancelled
     from mps.output.result import OutputFolder, new_run_id
-    from dataclasses import fields
-    from mps.params import Params
-
-    params = flags.check_params(flags.given(args, [f.name for f in fields(Params)]))
-    options = flags.given(args, [o.name for o in entry.options])
     flags.check_run_flags(args)
+    spec = flags.spec_of(entry, args)
     try:
         folder = OutputFolder(args.out)
     except ValueError as e:
         raise ValueError(f"--out: {e}") from None
     with folder, StopRequest(args.max_steps) as stop:
-        scene = entry.build(options, params)
-        t_end = args.t_end if args.t_end is not None else entry.t_end(options)
+        scene = spec.build()
+        t_end = spec.t_end
         steps = flags.check_times(t_end, scene.params, args.max_steps)
         views.check(scene, t_end, args)
         backend = args.backend if args.backend != "auto" else (

@@ -9,8 +9,8 @@ How the lead wires it into the command line (``mps/cli/``):
 - ``weir --ensemble K``: in the weir command's ``add_parser`` call
   ``sweep.add_ensemble_flags(p)``; in its builder, when ``args.ensemble`` is set, call
   ``sweep.check_ensemble_args(args)`` before the run, then
-  ``summary["ensemble"] = sweep.ensemble_summary(args, scene_kwargs, t_end)`` with the
-  keywords the weir command gives `mps.scenes.weir.weir_surge` (pond included).
+  ``summary["ensemble"] = sweep.ensemble_summary(args, run)`` with the command's own
+  `mps.run.RunSpec` (`mps.cli.flags.spec_of`).
   Member 0 is the unperturbed scene, bitwise the command's own single run.
 
 ``--jitter`` is in units of l0 (default 1e-6).  ``--workers`` is the number of worker
@@ -95,19 +95,19 @@ def _backend(args):
     return b
 
 
-def ensemble_summary(args, scene_kwargs, t_end, scene="weir_surge", params=None):
+def ensemble_summary(args, run):
     """The ``ensemble`` block of summary.json for ``--ensemble K`` (None without it): the
-    statistics of `mps.ensemble.ensemble_stats` plus each member's smoothed hydrographs
-    under ``records`` (for the band in hydrograph.png)."""
+    statistics of `mps.ensemble.ensemble_stats` of the ensemble of ``run`` (an
+    `mps.run.RunSpec`, the command's own run: its count, seed, jitter and backend set
+    here from the flags) plus each member's smoothed hydrographs under ``records`` (for
+    the band in hydrograph.png)."""
     if args.ensemble is None:
         return None
     check_ensemble_args(args)
     from mps.ensemble import run_ensemble
-    out = run_ensemble(scene, scene_kwargs, count=args.ensemble, t_end=t_end,
-                       seed=args.seed, jitter=args.jitter, params=params,
-                       workers=args.workers, scheduler=scheduler_of(args),
-                       backend=_backend(args))
-    return out
+    run = run.with_(count=args.ensemble, seed=args.seed, jitter=args.jitter,
+                    backend=_backend(args))
+    return run_ensemble(run, workers=args.workers, scheduler=scheduler_of(args))
 
 
 # ----------------------------------------------------------------------------------------
@@ -125,15 +125,18 @@ def add_parser(subparsers):
                    help="with the pond, without, or both (default; gives the pond effect)")
     add_ensemble_flags(p, default_count=8)
     p.add_argument("--t-end", type=float, default=3.0, help="simulated time [s] (default 3)")
-    p.add_argument("--source", choices=["textbook", "mixed"], default=None,
-                   help="PPE source (default: textbook)")
+    from mps.schemes import SOURCES
+    p.add_argument("--source", choices=list(SOURCES), default=None,
+                   help="PPE source, from the scheme table mps/schemes/table.py "
+                        "(default: textbook)")
     p.add_argument("--dt", type=float, default=None,
                    help="(largest) time step [s] (default: the scene's; the full scene's is "
                         "the paper's 0.001 s at every l0)")
     p.add_argument("--adaptive-dt", action="store_true",
                    help="dt from the Courant limit, at most --dt (at l0 = 0.015 m the "
                         "fixed 0.001 s exceeded Courant 1 near t = 2.3-2.7 s)")
-    p.add_argument("--scene", choices=["weir_surge", "class_scene"], default="weir_surge",
+    from mps.sweep import SCENES
+    p.add_argument("--scene", choices=list(SCENES), default="weir_surge",
                    help="full weir scene (default, the paper's fixed dt) or the class scene")
     p.add_argument("--no-plot", dest="plot", action="store_false", help="no convergence.png")
     p.add_argument("--out", required=True, help="output folder (rerun it to resume)")

@@ -27,18 +27,13 @@ def ensemble_block(result, scene, args):
     unperturbed); their smoothed hydrographs go into ``result.extra`` (``ensemble_q``,
     members x sections x windows) for the band in hydrograph.png and for later readers."""
     import numpy as np
-    from dataclasses import fields
     from mps.cli import flags
     from mps.cli.sweep import ensemble_summary
-    from mps.params import Params
-    from mps.scenes.registry import scenes
-    entry = scenes()["weir"]
-    options = flags.given(args, [o.name for o in entry.options])
-    params = flags.check_params(flags.given(args, [f.name for f in fields(Params)]))
+    from mps.scenes.registry import get
     t_end = float(result.meta["t_end"]) if "t_end" in result.meta else \
         float(result.meta["t_reached"])
-    out = ensemble_summary(args, dict(options, **params), t_end,
-                           scene="mps.scenes.weir:weir_scene")
+    run = flags.spec_of(get("weir"), args, t_end=t_end)
+    out = ensemble_summary(args, run)
     recs = out.pop("records", [])
     ok = [r for r in recs if r.get("status") == "ok" and r.get("hydrograph")]
     if ok and len({len(r["hydrograph"]["t"]) for r in ok}) == 1:

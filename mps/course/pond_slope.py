@@ -53,8 +53,9 @@ def entry(pair) -> dict:
 def run_slope(slope, count=COUNT, t_end=T_END, workers=2, seed=0) -> dict:
     """One slope's pond/no-pond ensembles through the engine, as an `entry`."""
     from mps.ensemble import run_pair
-    return entry(run_pair("class_scene", dict(slope_deg=float(slope)), count=count,
-                          t_end=t_end, workers=workers, seed=seed))
+    from mps.run import class_spec
+    return entry(run_pair(class_spec(float(slope), count=count, t_end=t_end, seed=seed),
+                          workers=workers))
 
 
 def key(slope) -> str:

@@ -18,6 +18,7 @@ from mps.errors import SimulationUnstable, PressureSolveError, Cancelled
 from mps.driver.gauges import default_gauges
 from mps.driver import loop_kernels
 from mps.params import check_positive
+from mps.run import steps_needed
 from mps.output.result import Result
 from mps.physics.kinds import FLUID, GHOST, KIND_NAMES
 from mps.physics.step import State, Constants, NumpyBackend
@@ -254,7 +255,7 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     next_snap = snapshot_interval
     next_report = wall0
     thin_warned = False
-    n_fixed = int(math.ceil(t_end / params.dt - 1e-9))
+    n_fixed = steps_needed(t_end, params)
     # the per-step checks in one compiled pass when numba is there (same answers)
     fast_checks = loop_kernels.AVAILABLE
     solids = np.asarray(scene.solids, dtype=float).reshape(-1, 4)

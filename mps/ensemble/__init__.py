@@ -2,17 +2,23 @@
 fluid positions, run in parallel, and the statistics of their peaks.
 
     from mps.ensemble import run_ensemble, run_pair
-    ens = run_ensemble("class_scene", dict(pond=True), count=4, t_end=3.0)
+    from mps.run import class_spec
+    ens = run_ensemble(class_spec(pond=True, count=4, t_end=3.0))
     ens["peak_ratio"]      # {n, mean, sd, min, max, lo90, hi90}
-    pair = run_pair("class_scene", {}, count=4, t_end=3.0)
+    pair = run_pair(class_spec(count=4, t_end=3.0))
     pair["pond_effect"]    # difference and ratio of the mean weir peaks, 90% bootstrap
+
+An ensemble is an `mps.run.RunSpec` with ``count`` K (its ``seed`` and ``jitter`` the
+perturbation); any registry scene can be one: a scene with hydrograph sections (the weir)
+gives peaks and their statistics, any other the series of the gauges it declares (the
+dam break's surge front) in each member's record.
 
 - `member`: a member as plain data (`MemberSpec`), its perturbation, `run_member`;
 - `stats`: mean, sd, min, max, 90% interval; the pond effect's bootstrap;
 - `pool`: worker processes of this machine (default: one per core);
 - `dask_run`: the same on a Dask cluster (``scheduler="tcp://HOST:PORT"`` or ``"local"``),
-  imported only when asked for;
-- `bench`: the benchmark rows (parallel efficiency, worker start, memory, Dask overhead).
+  imported only when asked for (`dask_plugin`: its worker start-up);
+- `forkserver_warm`: what the pool's fork server imports once.
 
 Members run one serial numba step each and are bitwise reproducible: the process pool
 and a Dask cluster give the same bytes.
@@ -23,10 +29,12 @@ import os
 
 from mps.ensemble.member import (JITTER, MemberSpec, check_count, check_jitter, check_seed,
                                  check_workers, member_specs, run_member)
+from mps.run import RunSpec
 from mps.ensemble.stats import INTERVAL_NOTE, pond_effect, summarise
 
-__all__ = ["run_ensemble", "run_pair", "execute", "ensemble_stats", "MemberSpec",
-           "member_specs", "run_member", "check_options"]
+__all__ = ["run_ensemble", "run_pair", "pair_specs", "execute", "ensemble_stats",
+           "MemberSpec", "member_specs", "run_member", "check_options", "check_jitter",
+           "check_seed"]
 
 
 def check_options(count=1, seed=0, jitter=JITTER, workers=None, scheduler=None):
@@ -80,37 +88,46 @@ def ensemble_stats(members, *, seed, jitter) -> dict:
     return out
 
 
-def run_ensemble(scene="class_scene", scene_kwargs=None, *, count=4, t_end=3.0, seed=0,
-                 jitter=JITTER, params=None, workers=None, scheduler=None, fn=run_member,
-                 backend="numba", tag="") -> dict:
-    """Run ``count`` members of ``scene`` (a name of `mps.ensemble.member.SCENES` or
-    ``"module:function"``, called with ``scene_kwargs``) and return `ensemble_stats` plus
-    ``records`` (each member's full record: hydrographs, digest, worker facts).
-    ``jitter`` is in units of l0 (default 1e-6)."""
-    check_options(count, seed, jitter, workers, scheduler)
-    specs = member_specs(scene, scene_kwargs, count=count, t_end=t_end, seed=seed,
-                         jitter=jitter, params=params, backend=backend, tag=tag)
-    recs = execute(specs, workers=workers, scheduler=scheduler, fn=fn, backend=backend)
-    out = ensemble_stats(recs, seed=seed, jitter=jitter)
+def _checked_run(run) -> RunSpec:
+    if not isinstance(run, RunSpec):
+        raise ValueError(f"run={run!r} must be an mps.run.RunSpec (mps.run.make_spec, "
+                         f"mps.run.class_spec)")
+    return run
+
+
+def run_ensemble(run: RunSpec, *, workers=None, scheduler=None, fn=run_member,
+                 tag="") -> dict:
+    """Run the ``run.count`` members of the ensemble ``run`` (an `mps.run.RunSpec`) and
+    return `ensemble_stats` plus ``records`` (each member's full record: hydrographs or
+    gauges, digest, worker facts)."""
+    run = _checked_run(run)
+    check_options(run.count, run.seed, run.jitter, workers, scheduler)
+    specs = member_specs(run, tag=tag)
+    recs = execute(specs, workers=workers, scheduler=scheduler, fn=fn, backend=run.backend)
+    out = ensemble_stats(recs, seed=run.seed, jitter=run.jitter)
     out["records"] = recs
     return out
 
 
-def run_pair(scene="class_scene", scene_kwargs=None, *, count=4, t_end=3.0, seed=0,
-             jitter=JITTER, params=None, workers=None, scheduler=None, fn=run_member,
-             backend="numba", resamples=2000) -> dict:
-    """Ensembles with and without the pond (``scene_kwargs`` plus pond=True / False), all
-    2 ``count`` members in one pool, and the pond effect on the weir peak with its 90%
-    bootstrap interval (`mps.ensemble.stats.pond_effect`, seeded by ``seed``)."""
+def pair_specs(run: RunSpec) -> dict:
+    """The two ensembles of `run_pair`: ``run`` with pond=True and with pond=False."""
+    run = _checked_run(run)
+    return {tag: run.with_(options=dict(run.options_dict, pond=pond))
+            for tag, pond in (("pond", True), ("no_pond", False))}
+
+
+def run_pair(run: RunSpec, *, workers=None, scheduler=None, fn=run_member,
+             resamples=2000) -> dict:
+    """Ensembles of ``run`` with and without the pond (its ``pond`` option set to True /
+    False), all 2 ``run.count`` members in one pool, and the pond effect on the weir peak
+    with its 90% bootstrap interval (`mps.ensemble.stats.pond_effect`, seeded by the
+    spec's seed)."""
+    runs = pair_specs(run)
+    count, seed, jitter = run.count, run.seed, run.jitter
     check_options(count, seed, jitter, workers, scheduler)
-    kw = dict(scene_kwargs or {})
-    kw.pop("pond", None)
-    specs = {tag: member_specs(scene, dict(kw, pond=pond), count=count, t_end=t_end,
-                               seed=seed, jitter=jitter, params=params, backend=backend,
-                               tag=tag)
-             for tag, pond in (("pond", True), ("no_pond", False))}
+    specs = {tag: member_specs(r, tag=tag) for tag, r in runs.items()}
     recs = execute(specs["pond"] + specs["no_pond"], workers=workers, scheduler=scheduler,
-                   fn=fn, backend=backend)
+                   fn=fn, backend=run.backend)
     out = {}
     for tag, part in (("pond", recs[:count]), ("no_pond", recs[count:])):
         out[tag] = ensemble_stats(part, seed=seed, jitter=jitter)

@@ -1,10 +1,9 @@
-"""One ensemble member: plain data that names a scene, and the function that runs it.
+"""One ensemble member: plain data that names a run, and the function that runs it.
 
-A member is a `MemberSpec`: a scene factory (a short name from `SCENES` or an importable
-``"module:function"``) with its keyword arguments, `mps.params.Params` overrides, t_end,
-the member's index, the ensemble's seed and the jitter.  It pickles to any worker (a
-process of this machine or a Dask worker elsewhere) and `run_member` turns it into a
-small dict of peaks.
+A member is a `MemberSpec`: the ensemble's `mps.run.RunSpec` (scene from the registry,
+options, `Params`, scheme, t_end, backend, K, seed, jitter), the member's index and a tag.
+It pickles to any worker (a process of this machine or a Dask worker elsewhere) and
+`run_member` turns it into a small dict of peaks.
 
 The perturbation: member 0 runs the scene as built; member i >= 1 moves every fluid
 particle's initial position by an independent normal displacement of standard deviation
@@ -16,66 +15,34 @@ are the members of a smaller one.
 Each member runs the serial numba step (``threads=1``), bitwise reproducible: the same
 spec gives the same bytes on any run (`digest` is a SHA-256 over the recorded positions
 and the crossing counts, to check that cheaply).
+
+A member's record holds the hydrographs of the scene's gauged sections (``q_sections``,
+the weir's) and the peaks of its first and last section; a scene without sections (the
+dam break) gives the gauges it declares instead (``gauges``: e.g. the surge front).
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
-import importlib
-import math
-import numbers
 import os
 import socket
 import time
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
 from mps.physics.kinds import FLUID
+from mps.run import (COUNT_MAX, JITTER, JITTER_MAX, SEED_MAX, RunSpec,  # noqa: F401
+                     check_count, check_jitter, check_seed)
 
-#: scene factories by short name (any other factory: ``"package.module:function"``)
-SCENES = {
-    "weir_surge": "mps.scenes.weir:weir_surge",
-    "class_scene": "mps.scenes.weir:class_scene",
-    "surge_train": "mps.scenes.weir:surge_train",
-}
-#: default jitter: standard deviation of the initial displacement, in units of l0
-JITTER = 1e-6
-JITTER_MAX = 0.1
-COUNT_MAX = 1024
-SEED_MAX = 2 ** 63 - 1
 #: a member's record keeps every ENERGY_STRIDE-th sample of the fluid's energies
 ENERGY_STRIDE = 10
+#: the series of the gauges a member's record keeps when its scene has no sections
+#: (`gauge_series`): the surge front (`mps.driver.gauges.FrontGauge`) and the pressure
+#: probe's pressure (`PressureProbe`)
+GAUGE_SERIES = ("front", "probe_p")
 #: the peaks kept per member (`mps.driver.hydrograph.peaks`, smoothed count form)
 PEAK_KEYS = ("peak_q_in", "t_peak_in", "peak_q_weir", "t_peak_weir", "peak_ratio")
-
-
-# ----------------------------------------------------------------------------------------
-# input checks (ValueError naming the parameter and its allowed range)
-def check_count(count, name="count"):
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) \
-            or not 1 <= count <= COUNT_MAX:
-        raise ValueError(f"{name}={count!r} must be a whole number of members in "
-                         f"[1, {COUNT_MAX}]")
-    return int(count)
-
-
-def check_jitter(jitter, name="jitter"):
-    if isinstance(jitter, bool) or not isinstance(jitter, numbers.Real):
-        raise ValueError(f"{name}={jitter!r} must be a number in [0, {JITTER_MAX}] "
-                         f"(units of l0)")
-    j = float(jitter)
-    if not math.isfinite(j) or not 0.0 <= j <= JITTER_MAX:
-        raise ValueError(f"{name}={jitter!r} must be a finite number in [0, {JITTER_MAX}] "
-                         f"(standard deviation of the initial displacement, in units of l0)")
-    return j
-
-
-def check_seed(seed, name="seed"):
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) \
-            or not 0 <= seed <= SEED_MAX:
-        raise ValueError(f"{name}={seed!r} must be a whole number in [0, 2**63 - 1]")
-    return int(seed)
 
 
 def check_workers(workers, name="workers"):
@@ -86,45 +53,40 @@ def check_workers(workers, name="workers"):
     return int(workers)
 
 
-def factory(name):
-    """The scene factory called ``name`` (a key of `SCENES` or ``"module:function"``)."""
-    path = SCENES.get(name, name)
-    if not isinstance(path, str) or ":" not in path:
-        raise ValueError(f"scene={name!r} is not known; scene must be one of "
-                         f"{', '.join(SCENES)} or an importable 'module:function'")
-    mod, _, fn = path.partition(":")
-    try:
-        return getattr(importlib.import_module(mod), fn)
-    except (ImportError, AttributeError) as e:
-        raise ValueError(f"scene={name!r} cannot be imported ({e}); scene must be one of "
-                         f"{', '.join(SCENES)} or an importable 'module:function'") from None
-
-
 # ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MemberSpec:
-    """Everything a worker needs to run member ``index`` of an ensemble (plain data).
-
-    ``jitter`` is the standard deviation of the initial displacement in units of l0;
-    ``params`` are `Params` overrides applied to the built scene (`Scene.with_params`);
-    ``tag`` names the ensemble the member belongs to (e.g. ``"pond"``), for labels only.
-    """
-    scene: str
-    scene_kwargs: dict
-    t_end: float
+    """Everything a worker needs to run member ``index`` of the ensemble ``run`` (plain
+    data).  ``tag`` names the ensemble the member belongs to (e.g. ``"pond"``), for labels
+    only."""
+    run: RunSpec
     index: int
-    seed: int
-    jitter: float = JITTER
-    params: dict = field(default_factory=dict)
-    backend: str = "numba"
     tag: str = ""
 
+    # the ensemble's facts, read from its run spec
+    @property
+    def seed(self) -> int:
+        return self.run.seed
+
+    @property
+    def jitter(self) -> float:
+        return self.run.jitter
+
+    @property
+    def t_end(self) -> float:
+        return self.run.t_end
+
+    @property
+    def backend(self) -> str:
+        return self.run.backend
+
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return dict(run=self.run.to_dict(), index=self.index, tag=self.tag)
 
     @classmethod
     def from_dict(cls, d) -> "MemberSpec":
-        return cls(**d)
+        return cls(run=RunSpec.from_dict(d["run"]), index=int(d["index"]),
+                   tag=d.get("tag", ""))
 
     @property
     def key(self) -> str:
@@ -132,19 +94,11 @@ class MemberSpec:
         return f"{self.tag or 'member'}-{self.index:04d}"
 
 
-def member_specs(scene, scene_kwargs=None, *, count, t_end, seed=0, jitter=JITTER,
-                 params=None, backend="numba", tag="", first=0):
-    """Specs of members ``first`` .. ``count - 1`` of an ensemble (inputs checked)."""
-    count = check_count(count)
-    seed = check_seed(seed)
-    jitter = check_jitter(jitter)
-    factory(scene)                                 # fails now, not in a worker
-    if isinstance(t_end, bool) or not isinstance(t_end, numbers.Real) or \
-            not (math.isfinite(float(t_end)) and 0 < float(t_end) <= 1.0e4):
-        raise ValueError(f"t_end={t_end!r} must be in (0, 10000] s")
-    return [MemberSpec(scene=scene, scene_kwargs=dict(scene_kwargs or {}), t_end=float(t_end),
-                       index=i, seed=seed, jitter=jitter, params=dict(params or {}),
-                       backend=backend, tag=tag) for i in range(first, count)]
+def member_specs(run: RunSpec, *, tag="", first=0):
+    """Specs of members ``first`` .. ``run.count - 1`` of the ensemble ``run``."""
+    if not isinstance(run, RunSpec):
+        raise ValueError(f"run={run!r} must be an mps.run.RunSpec (mps.run.make_spec)")
+    return [MemberSpec(run=run, index=i, tag=tag) for i in range(first, run.count)]
 
 
 def perturb(scene, seed: int, index: int, jitter: float):
@@ -159,11 +113,9 @@ def perturb(scene, seed: int, index: int, jitter: float):
     return dataclasses.replace(scene, pos=pos)
 
 
-def build(spec: MemberSpec):
-    """The member's scene: factory(**scene_kwargs), Params overrides, perturbation."""
-    scene = factory(spec.scene)(**spec.scene_kwargs)
-    if spec.params:
-        scene = scene.with_params(**spec.params)
+def build(spec: MemberSpec, scene=None):
+    """The member's scene: the run spec's scene (``scene``, if already built), perturbed."""
+    scene = spec.run.build() if scene is None else scene
     return perturb(scene, spec.seed, spec.index, spec.jitter)
 
 
@@ -216,20 +168,39 @@ def digest(result) -> str:
     return h.hexdigest()
 
 
+def gauge_series(result) -> dict:
+    """The series of the gauges a scene without sections declares (every ENERGY_STRIDE-th
+    sample): the surge front (``front``, from ``wall_face_x``) and the pressure probe
+    (``probe_p``), with their maxima, as plain lists."""
+    ser = result.series
+    out = {}
+    for k in GAUGE_SERIES:
+        if k in ser and len(ser[k]):
+            v = np.asarray(ser[k], dtype=float)
+            out[k] = [float(x) for x in v[::ENERGY_STRIDE]]
+            out[f"max_{k}"] = float(np.nanmax(v))
+    if out:
+        out["t"] = [float(x) for x in np.asarray(ser["t"])[::ENERGY_STRIDE]]
+    return out
+
+
 def run_member(spec: MemberSpec, *, progress=None, cancel=None,
-               keep_result: bool = False) -> dict:
+               keep_result: bool = False, scene=None) -> dict:
     """Run one member and return its record: the spec's index, seed and jitter, status
     ('ok' or 'unstable', with the message), the peaks of `mps.driver.hydrograph.peaks`
-    (0.1 s smoothed count form at 4.0 m and 6.02 m, as ``python -m mps weir`` reports),
-    the smoothed hydrographs at both sections, run facts and the worker's facts.
+    (0.1 s smoothed count form at the scene's inflow and weir sections, as ``python -m
+    mps weir`` reports), the smoothed hydrographs at its sections, run facts and the
+    worker's facts.  A scene without sections (the dam break) has no peaks; its record
+    gives the series of the gauges it declares under ``gauges`` (`gauge_series`).
 
     ``progress`` and ``cancel`` go to `mps.driver.simulate.run` (a cancelled run raises
     `mps.errors.Cancelled`); ``keep_result`` also returns the run's `Result` itself under
-    ``"result"`` (snapshots included: e.g. the dashboard animates member 0)."""
+    ``"result"`` (snapshots included: e.g. the dashboard animates member 0).  ``scene``:
+    the run spec's scene when the caller has built it already (perturbed here)."""
     from mps.driver.hydrograph import peaks
     from mps.driver.simulate import run
     from mps.errors import SimulationUnstable
-    scene = build(spec)
+    scene = build(spec, scene)
     status, message = "ok", ""
     try:
         result = run(scene, spec.t_end, backend=spec.backend, threads=1, progress=progress,
@@ -238,14 +209,18 @@ def run_member(spec: MemberSpec, *, progress=None, cancel=None,
         result, status, message = e.result, "unstable", str(e)
     rec = dict(index=spec.index, seed=spec.seed, jitter=spec.jitter, tag=spec.tag,
                status=status, message=message)
-    if status == "ok":
-        rec.update(peaks(result.extra)["smooth"])
+    ex = result.extra
+    sectioned = "q_sections" in ex
+    if status == "ok" and sectioned:
+        rec.update(peaks(ex)["smooth"])
     else:
         rec.update({k: None for k in PEAK_KEYS})
-    ex = result.extra
-    secs = [float(s) for s in ex["q_sections"]]
-    rec["hydrograph"] = dict(t=[float(v) for v in ex["q_t"]], sections=secs,
-                             q=[[float(v) for v in row] for row in ex["q_count_smooth"]])
+    if sectioned:
+        secs = [float(s) for s in ex["q_sections"]]
+        rec["hydrograph"] = dict(t=[float(v) for v in ex["q_t"]], sections=secs,
+                                 q=[[float(v) for v in row] for row in ex["q_count_smooth"]])
+    else:
+        rec["gauges"] = gauge_series(result)
     if keep_result:
         rec["result"] = result
 

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mps.output.atomic import file_mode, write_atomic
+
 
 @dataclass
 class Result:
@@ -47,19 +49,9 @@ class Result:
                           ("static", self.static), ("extra", self.extra)):
             for k, v in d.items():
                 arrays[f"{prefix}/{k}"] = np.asarray(v)
-        folder = os.path.dirname(os.path.abspath(path))
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".result-", suffix=".npz", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
-            os.chmod(tmp, file_mode())          # mkstemp makes 0600; as any other file
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
+        # mkstemp makes 0600; the result gets the mode of any other new file
+        return write_atomic(path, lambda fh: np.savez_compressed(fh, **arrays),
+                            prefix=".result-", suffix=".npz", mode=file_mode())
 
     @classmethod
     def load(cls, path) -> "Result":
@@ -85,13 +77,6 @@ def jsonable(o):
     if isinstance(o, tuple):
         return list(o)
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
-
-
-def file_mode() -> int:
-    """The mode a new file gets from ``open`` (0666 less the umask: 0644 under umask 022)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 def folder_mode() -> int:
