@@ -45,6 +45,7 @@ import numpy as np
 
 from mps.ensemble.member import JITTER, MemberSpec, check_count, check_workers
 from mps.run import RunSpec as EngineRunSpec, class_spec, weir_spec
+from mps.scenes.weir import SECTIONS as WEIR_SECTIONS
 from mps.errors import Cancelled, SimulationUnstable
 from mps.driver.hydrograph import peaks
 from mps.output.result import Result
@@ -337,7 +338,7 @@ def readout(result) -> dict:
 
 
 #: the gauged sections the hydrographs show [m] and how they are drawn
-SECTIONS = ((4.0, "--", "in"), (6.02, "-", "weir"))
+SECTIONS = tuple(zip(WEIR_SECTIONS, ("--", "-"), ("in", "weir")))
 
 
 def hydrograph_csv(result) -> str:

@@ -93,7 +93,7 @@ def weir_measures(scene, res):
     # volume closure of the reach [4.0, 6.02) between the first and the last snapshot
     t_last = float(res.snapshots["t"][-1])
     secs = np.asarray(ex["q_sections"])
-    s_in, s_out = int(np.argmin(np.abs(secs - 4.0))), int(np.argmin(np.abs(secs - 6.02)))
+    s_in, s_out = 0, len(secs) - 1         # the scene's inflow and weir sections
     use = ex["q_t"] + 0.5 * WINDOW <= t_last + 1e-9
     v_in = float(np.sum(ex["q_velocity"][s_in, use]) * WINDOW)
     v_out = float(np.sum(ex["q_velocity"][s_out, use]) * WINDOW)

@@ -4,8 +4,11 @@
 - no module imports another module's ``_private`` name;
 - no scene imports the command line; the engine (``mps``) imports neither ``app`` nor the
   benchmark (``benchmarks``);
-- the numpy path (``mps.physics``, ``mps.driver``, ``mps.scenes``, ``mps.output.result``)
-  imports no numba at module level (it runs in the browser).
+- the numpy path (``mps.physics``, ``mps.driver``, ``mps.scenes``, ``mps.output.result``,
+  ``mps.schemes``) imports no numba at module level (it runs in the browser);
+- the floors (issue 25): the engine reads top to bottom, no arrow up (`FLOORS`);
+- no section literal outside its scene: the weir's gauged sections (6.02 m, and 4.0 m
+  beside it) are numbers of `mps.scenes.weir` only; the rest reads them from the scene.
 """
 from __future__ import annotations
 
@@ -149,9 +152,84 @@ def test_numpy_path_imports_no_numba_at_module_level():
     for name, path in mods.items():
         if not name.startswith(("mps.physics", "mps.driver.simulate", "mps.scenes",
                                 "mps.output.result", "mps.driver.gauges",
-                                "mps.driver.hydrograph")):
+                                "mps.driver.hydrograph", "mps.schemes", "mps.run")):
             continue
         for mod, _, top in imports(path, name, mods):
             if top and (mod.split(".")[0] == "numba" or mod.startswith("mps.fast")):
                 bad.append(f"{name} imports {mod} at module level")
     assert not bad, "\n".join(bad)
+
+
+#: the engine's floors, lowest first: a module imports only modules of its own floor or
+#: below (in functions too).  The longest prefix names a module's floor.
+FLOORS = (
+    # the base: errors, parameters, the scheme table, the atomic write
+    ("mps.errors", "mps.params", "mps.schemes.table", "mps.output.atomic"),
+    # the numerics: the numpy reference, the schemes (numpy function + compiled kernel)
+    # and the compiled twin
+    ("mps.physics", "mps.schemes", "mps.fast"),
+    # scenes as data and their registry
+    ("mps.scenes",),
+    # the one run spec, the one result format and its provenance
+    ("mps.run", "mps.output.result", "mps.output.provenance"),
+    # the time loop and its probes
+    ("mps.driver",),
+    # analysis over runs: ensembles and their statistics, the references
+    ("mps.ensemble", "mps.validation"),
+    # views: plots, the sweep's table and figure, the course's helpers
+    ("mps.output.plotting", "mps.sweep", "mps.course"),
+    # the faces
+    ("mps.cli", "mps.__main__", "mps"),
+)
+
+
+def floor_of(module: str) -> int | None:
+    best, floor = -1, None
+    for k, names in enumerate(FLOORS):
+        for n in names:
+            if (module == n or module.startswith(n + ".")) and len(n) > best:
+                best, floor = len(n), k
+    return floor
+
+
+def test_every_engine_module_has_a_floor_and_no_arrow_runs_up():
+    g = graph()
+    missing = [m for m in g if m.startswith("mps") and floor_of(m) is None]
+    assert not missing, f"modules with no floor in FLOORS: {missing}"
+    up = [f"{m} (floor {floor_of(m)}) imports {d} (floor {floor_of(d)})"
+          for m in sorted(g) if m.startswith("mps")
+          for d in sorted(g[m]) if d.startswith("mps") and floor_of(d) > floor_of(m)]
+    assert not up, "arrows up:\n" + "\n".join(up)
+
+
+#: the weir's gauged sections [m] (`mps.scenes.weir.SECTIONS`)
+SECTION_LITERALS = (6.02,)
+#: where the weir's section numbers may be written: the weir scene (the fact itself) and
+#: the web build, left as it is until its split into modules (issue 25, item 5)
+SECTION_HOMES = ("mps/scenes/weir.py", "app/web/")
+
+
+def test_no_section_literal_outside_its_scene():
+    bad = []
+    for pkg in PACKAGES:
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            rel = f.relative_to(ROOT).as_posix()
+            if rel.startswith(SECTION_HOMES):
+                continue
+            tree = ast.parse(f.read_text(encoding="utf-8"))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Constant) and type(node.value) is float and \
+                        node.value in SECTION_LITERALS:
+                    bad.append(f"{rel}:{node.lineno}: {node.value!r}")
+                # the inflow section as a default: def f(..., inflow=4.0)
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    a = node.args
+                    named = list(zip([x.arg for x in a.args][len(a.args) - len(a.defaults):],
+                                     a.defaults))
+                    named += [(x.arg, d) for x, d in zip(a.kwonlyargs, a.kw_defaults) if d]
+                    for arg, d in named:
+                        if arg in ("inflow", "outflow") and isinstance(d, ast.Constant) \
+                                and d.value is not None:
+                            bad.append(f"{rel}:{node.lineno}: {arg}={d.value!r}")
+    assert not bad, ("section literals outside mps/scenes/weir.py (read them from the "
+                     "scene's info or mps.scenes.weir.SECTIONS):\n" + "\n".join(bad))

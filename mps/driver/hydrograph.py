@@ -108,12 +108,25 @@ def moving_average(a, k: int):
     return (c[:, right] - c[:, left]) / (right - left)
 
 
-def peaks(extra, inflow=4.0, outflow=6.02, form="count"):
+def gauged_sections(extra, inflow=None, outflow=None) -> tuple[float, float]:
+    """(inflow, outflow) sections [m]: as given, else the first and the last of the
+    sections the scene declared (``extra["q_sections"]``, from its ``info["sections"]``:
+    the weir's inflow and crest sections, `mps.scenes.weir.SECTIONS`)."""
+    secs = np.asarray(extra["q_sections"], dtype=float)
+    return (float(secs[0]) if inflow is None else inflow,
+            float(secs[-1]) if outflow is None else outflow)
+
+
+def peaks(extra, inflow=None, outflow=None, form="count"):
     """Peak discharge and its time at the inflow and outflow sections, and their ratio.
+
+    ``inflow``/``outflow`` [m] default to the scene's first and last section
+    (`gauged_sections`).
 
     Returns {'smooth': {...}, 'raw': {...}} with keys peak_q_in, t_peak_in, peak_q_weir,
     t_peak_weir, peak_ratio.  ``form`` chooses the count (default) or velocity measure.
     """
+    inflow, outflow = gauged_sections(extra, inflow, outflow)
     secs = np.asarray(extra["q_sections"])
     out = {}
     for label, key in (("smooth", f"q_{form}_smooth"), ("raw", f"q_{form}")):
@@ -133,13 +146,14 @@ def peaks(extra, inflow=4.0, outflow=6.02, form="count"):
     return out
 
 
-def surge_peaks(extra, release_times, inflow=4.0, outflow=6.02, form="count"):
+def surge_peaks(extra, release_times, inflow=None, outflow=None, form="count"):
     """Per-surge peaks of a surge train.
 
     Surge k owns the windows from its release time to the next surge's release (the last
     one to the end).  Returns one dict per surge: t_from, t_to, and from the smoothed
     series peak_q_in, t_peak_in, peak_q_weir, t_peak_weir, peak_ratio.
     """
+    inflow, outflow = gauged_sections(extra, inflow, outflow)
     t = np.asarray(extra["q_t"])
     secs = np.asarray(extra["q_sections"])
     q = np.asarray(extra[f"q_{form}_smooth"])

@@ -107,13 +107,15 @@ def plot_probe(result, reference=None, ax=None):
 
 
 def plot_hydrograph(result, ax=None, form="count", label_suffix="", colour=None,
-                    inflow=4.0, outflow=6.02):
-    """The paper's Figure 3: discharge at x = 4.0 m (dashed) and 6.02 m (solid), smoothed
+                    inflow=None, outflow=None):
+    """The paper's Figure 3: discharge at the inflow section (dashed) and the weir's
+    (solid; by default the scene's first and last, 4.0 m and 6.02 m on the weir), smoothed
     (0.1 s), with the raw 0.02 s windows faint behind, peaks marked, ratio in the legend."""
-    from mps.driver.hydrograph import peaks
+    from mps.driver.hydrograph import gauged_sections, peaks
     if ax is None:
         fig, ax = figure(figsize=(7, 4))
     ex = result.extra
+    inflow, outflow = gauged_sections(ex, inflow, outflow)
     t = ex["q_t"]
     secs = list(np.asarray(ex["q_sections"]))
     pk = peaks(ex, inflow, outflow, form=form)["smooth"]
