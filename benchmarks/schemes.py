@@ -34,7 +34,6 @@ the ensembles issue; ``weir`` takes their scene builder.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 

@@ -10,7 +10,6 @@ any difference means a different scene or step rule, not noise).
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from app import dashboard
 from app.dashboard import RunSpec, run_spec

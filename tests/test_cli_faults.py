@@ -102,7 +102,6 @@ def _can_mkdir(path):
         return False
     os.rmdir(path)
     return True
-    return cases
 
 
 def test_out_is_probed_before_any_work(tmp_path, capsys):

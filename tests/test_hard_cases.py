@@ -5,8 +5,6 @@ Every case runs with every pressure scheme (`mps.params.SCHEMES`, issue 18): the
 scheme must pass each case as stated; another scheme passes it as stated or stops with the
 clear message (when, where, why) and a finite partial result, which the case prints (the
 stability rule of issue 18, item 4).  A case whose point is the stop stops for all."""
-import math
-import warnings
 
 import numpy as np
 import pytest

@@ -110,7 +110,7 @@ def test_backend_run_is_the_plain_step_run(case):
 def _system(scene, steps):
     from helpers import evolve_numpy
     from mps.physics.step import active_mask
-    from mps.physics.kinds import FLUID, DUMMY
+    from mps.physics.kinds import DUMMY
     params = scene.params
     st, c = evolve_numpy(scene, steps)
     active = active_mask(st.kind, st.pos, params)

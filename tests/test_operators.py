@@ -1,6 +1,5 @@
 """Eqs. (3) and (6) against analytic fields on a lattice; number density against Eq. (4)."""
 import numpy as np
-import pytest
 
 from mps.physics.kernel import reference_density, reference_lambda
 from mps.physics.neighbors import neighbor_pairs

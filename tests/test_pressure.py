@@ -7,7 +7,7 @@ from mps.physics import pressure as ppe
 from mps.errors import PressureSolveError
 from mps.physics.neighbors import neighbor_pairs
 from mps.physics.operators import number_density
-from mps.physics.kinds import FLUID, WALL, DUMMY
+from mps.physics.kinds import FLUID, DUMMY
 from mps.scenes import hydrostatic_tank, dam_break
 from mps.physics.step import Constants
 

@@ -19,7 +19,7 @@ import pytest
 
 from mps.validation import (stoker_wet_bed, stoker_depth, rehbock_q, broad_crested_q,
                             weir_formula_q, weir_regime, front_errors, martin_moyce_front,
-                            MM_ALIGN_T, BROAD_CD)
+                            BROAD_CD)
 from mps.scenes import MM_A
 
 G = 9.81

@@ -41,7 +41,7 @@ def test_pond_count_follows_from_its_area(paper_scene):
 
 def test_walls_bed_and_weir(paper_scene):
     s = paper_scene
-    wall, dummy = s.pos[s.kind == WALL], s.pos[s.kind == DUMMY]
+    wall = s.pos[s.kind == WALL]
     # two wall layers under the bed along its length (500 cells), except under the middle
     # of the weir, where the bed is more than two cells from open water (it is dummy there:
     # the weir's 5 columns at l0 = 0.02 leave the central one 3 cells from the open faces)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from mps.driver import loop_kernels
-from mps.physics.kinds import FLUID, GHOST, WALL, DUMMY
+from mps.physics.kinds import FLUID, GHOST
 class FrontGauge:
     """Surge front: distance from the wall face to the leading edge of the water.
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mps.physics.kinds import FLUID, WALL, DUMMY, GHOST
+from mps.physics.kinds import FLUID, WALL, DUMMY
 GROUP_COLOURS = {1: "#1f77b4", 2: "#d62728", 3: "#2ca02c", 4: "#9467bd"}
 WALL_COLOUR, DUMMY_COLOUR = "#555555", "#bbbbbb"
 

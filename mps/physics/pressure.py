@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mps.errors import PressureSolveError
-from mps.physics.operators import DIM, laplacian_coefficients
+from mps.physics.operators import laplacian_coefficients
 
 # Boundary classes of step 5.
 NO_EQUATION = 0   # ghost or dummy particle: no pressure equation, P = 0, not a neighbour
@@ -91,7 +91,6 @@ class PPESystem(NamedTuple):
 
     def dense(self) -> np.ndarray:
         """The matrix as a dense array (small systems and tests only)."""
-        m = len(self.rows)
         a = np.diag(self.diag.astype(float))
         np.subtract.at(a, (self.k, self.l), self.coef)
         return a

@@ -13,7 +13,7 @@ together; a lesson can pass its own versions of the stages through ``stages``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import NamedTuple
 

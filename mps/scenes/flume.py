@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from mps.params import Params, check_positive
+from mps.scenes.base import Scene  # the return annotations
 from mps.scenes.base import assemble_scene, fill_rectangle, estimate_count, check_particle_budget
 
 #: default reservoir and downstream lengths, in h0
