@@ -298,12 +298,11 @@ class NumbaBackend:
         args = (m, self.rows, self.x, pos2, vel2, kind, awake, off, offn, nbr, inv, P.re_n,
                 DIM / (C.n0_n * P.rho), dt, xmin, xmax, ymin, ymax, p, self._x1, self.pm,
                 self.phat, pos3, vel3)
-        if P.gradient == "cmps":
-            n_out, umax = stages.correct_cmps(*args)
-        elif par:
-            n_out, umax = threaded.correct(self._ba, *args)
+        cmps = P.gradient == "cmps"                # the same rows, serial or on threads
+        if par:
+            n_out, umax = threaded.correct(self._ba, *args, cmps)
         else:
-            n_out, umax = stages.correct(*args)
+            n_out, umax = stages.correct(*args, cmps)
         self._hist += 1
         self._last_p = p
         return State(pos3, vel3, p, kind), StepInfo(

@@ -298,7 +298,7 @@ def number_density_and_source_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand
 
 @njit(cache=True, error_model="numpy")
 def correct(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
-            xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
+            xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out, cmps=False):
     """Stages 9b-11 in one pass, twin of the end of `mps.physics.step.pressure_step`
     (`mps.physics.pressure.clip_negative`, `mps.physics.pressure.minimum_pressure`), of
     `mps.physics.step.correct` and of `mps.physics.step.remove_outflow`.
@@ -308,10 +308,11 @@ def correct(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, 
     non-dummy awake j within re_n; grad P by Eq. (3) with (P_j - P-hat_i) over non-dummy j
     within re_n; u = u* - dt/rho grad P, r = r* - dt^2/rho grad P (fluid; ``coef`` =
     d/(n0 rho)); then fluid outside the domain becomes ghost (P = 0).  Reads r*, u*,
-    writes new arrays.  Returns (outflow count, max |u| over fluid that stayed)."""
+    writes new arrays.  Returns (outflow count, max |u| over fluid that stayed).  ``cmps``:
+    the CMPS pair term instead (`correct_cmps`)."""
     pressure_from_solution(m, rows, x, kind, p, x_hist, pm)
     correct_rows(0, pos.shape[0], pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef,
-                 dt, p, pm, phat, pos_out, vel_out)
+                 dt, p, pm, phat, pos_out, vel_out, cmps)
     return remove_outflow(pos_out, vel_out, kind, xmin, xmax, ymin, ymax, p)
 
 
@@ -334,10 +335,11 @@ def pressure_from_solution(m, rows, x, kind, p, x_hist, pm):
 
 @njit(cache=True, error_model="numpy")
 def correct_rows(lo, hi, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt, p, pm,
-                 phat, pos_out, vel_out):
+                 phat, pos_out, vel_out, cmps=False):
     """P-hat, the gradient (3) and the correction of `correct` for particles lo..hi-1
     (rows are independent: they read P, not each other's results).  Twin of
-    `mps.physics.pressure.minimum_pressure` and `mps.physics.step.correct`."""
+    `mps.physics.pressure.minimum_pressure` and `mps.physics.step.correct`; with ``cmps``
+    the pair term is CMPS's (P_i + P_j) (`correct_cmps`)."""
     for i in range(lo, hi):
         ki = kind[i]
         if not awake[i] or ki == DUMMY:
@@ -361,7 +363,8 @@ def correct_rows(lo, hi, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef,
         for q in range(off[i], offn[i]):
             j = nbr[q]
             ir = inv[q]
-            f = ((p[j] - ph) * ir * ir * weight(re_n, ir)) if kind[j] != DUMMY else 0.0
+            pij = (p[i] + p[j]) if cmps else (p[j] - ph)
+            f = (pij * ir * ir * weight(re_n, ir)) if kind[j] != DUMMY else 0.0
             gx += f * (pos[j, 0] - xi)
             gy += f * (pos[j, 1] - yi)
         ux = vel[i, 0] - dt * coef * gx
@@ -451,38 +454,8 @@ def correct_cmps(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, c
     `mps.physics.step.correct` with `mps.physics.operators.gradient_cmps`:
     (d/n0) sum (P_i + P_j)/r^2 (r_j - r_i) w over non-dummy j within re_n corrects u* and
     r* of fluid particles.  P-hat is still computed (the state reports it, as `correct`
-    does) but the pair term does not read it (why: `operators.gradient_cmps`)."""
-    pressure_from_solution(m, rows, x, kind, p, x_hist, pm)
-    n = pos.shape[0]
-    for i in range(n):
-        if not awake[i] or kind[i] == DUMMY:
-            phat[i] = 0.0
-        else:
-            mn = p[i]
-            for q in range(off[i], offn[i]):
-                mn = min(mn, pm[nbr[q]])
-            phat[i] = mn
-    for i in range(n):
-        if kind[i] != FLUID:
-            vel_out[i, 0] = vel[i, 0]
-            vel_out[i, 1] = vel[i, 1]
-            pos_out[i, 0] = pos[i, 0]
-            pos_out[i, 1] = pos[i, 1]
-            continue
-        gx = 0.0
-        gy = 0.0
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        for q in range(off[i], offn[i]):
-            j = nbr[q]
-            if kind[j] == DUMMY:
-                continue
-            ir = inv[q]
-            f = (p[i] + p[j]) * ir * ir * weight(re_n, ir)
-            gx += f * (pos[j, 0] - xi)
-            gy += f * (pos[j, 1] - yi)
-        vel_out[i, 0] = vel[i, 0] - dt * coef * gx
-        vel_out[i, 1] = vel[i, 1] - dt * coef * gy
-        pos_out[i, 0] = pos[i, 0] - dt * dt * coef * gx
-        pos_out[i, 1] = pos[i, 1] - dt * dt * coef * gy
-    return remove_outflow(pos_out, vel_out, kind, xmin, xmax, ymin, ymax, p)
+    does) but the pair term does not read it (why: `operators.gradient_cmps`).  The rows
+    are `correct_rows` with ``cmps`` (so `mps.fast.threaded.correct` runs them on
+    threads too)."""
+    return correct(m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
+                   xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out, True)

@@ -202,12 +202,13 @@ def number_density_and_source(bounds, pos, vel, kind, awake, coff, cand, radius,
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def correct(bounds, m, rows, x, pos, vel, kind, awake, off, offn, nbr, inv, re_n, coef, dt,
-            xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out):
-    """`mps.fast.stages.correct` (stages 9b-11, Eq. (3)) with P-hat, the gradient and the
-    correction on one thread per range of ``bounds``."""
+            xmin, xmax, ymin, ymax, p, x_hist, pm, phat, pos_out, vel_out, cmps=False):
+    """`mps.fast.stages.correct` (stages 9b-11, Eq. (3); with ``cmps`` the CMPS gradient,
+    `mps.fast.stages.correct_cmps`) with P-hat, the gradient and the correction on one
+    thread per range of ``bounds``."""
     pressure_from_solution(m, rows, x, kind, p, x_hist, pm)
     for c in prange(bounds.shape[0] - 1):
         correct_rows(bounds[c], bounds[c + 1], pos, vel, kind, awake, off, offn, nbr, inv,
-                     re_n, coef, dt, p, pm, phat, pos_out, vel_out)
+                     re_n, coef, dt, p, pm, phat, pos_out, vel_out, cmps)
     return remove_outflow(pos_out, vel_out, kind, xmin, xmax, ymin, ymax, p)
 
