@@ -14,13 +14,14 @@ import warnings
 
 import numpy as np
 
-from mps.errors import SimulationUnstable, PressureSolveError, Cancelled
+from mps.errors import PressureSolveError, Cancelled
 from mps.driver.gauges import default_gauges
+from mps.driver.record import Recorder
+from mps.output.result import Result
 from mps.driver import loop_kernels
 from mps.params import check_positive
 from mps.run import steps_needed
-from mps.output.result import Result
-from mps.physics.kinds import FLUID, GHOST, KIND_NAMES
+from mps.physics.kinds import FLUID, GHOST
 from mps.physics.step import State, Constants, NumpyBackend
 
 BACKENDS = ("auto", "numpy", "numba")
@@ -177,83 +178,18 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     gauges = default_gauges(scene, t_end) if gauges is None else list(gauges)
     l0 = params.l0
 
-    diag_names = ("dt", "cg_iterations", "cg_residual", "courant", "n_surface", "n_inner",
-                  "n_unconnected", "n_outflow", "n_fluid_inner")
-    diag = {k: [] for k in diag_names}
-    times = []
-    snaps = {"t": [], "pos": [], "vel": [], "p": [], "kind": []}
-    warn_list = []
-
-    def record(t, info):
-        times.append(t)
-        for k, v in zip(diag_names, info):
-            diag[k].append(v)
-        for g in gauges:
-            g.record(t, state)
-
-    def snapshot(t):
-        snaps["t"].append(t)
-        snaps["pos"].append(state.pos.astype(np.float32))
-        snaps["vel"].append(state.vel.astype(np.float32))
-        snaps["p"].append(state.p.astype(np.float32))
-        snaps["kind"].append(state.kind.copy())
-
-    wall0 = time.perf_counter()
-    particle_steps = 0
-
-    def result(status, message=""):
-        wall = time.perf_counter() - wall0
-        for rel in pending:
-            note = (f"the block planned for t={rel['t']:g} s was never released: its space "
-                    f"was not free of water before the run ended")
-            if note not in warn_list:
-                warn_list.append(note)
-        series = {"t": np.asarray(times)}
-        for k in diag_names:
-            series[k] = np.asarray(diag[k])
-        for g in gauges:
-            series.update(g.series())
-        snap = {k: np.asarray(v) for k, v in snaps.items()}
-        extra = {}
-        for g in gauges:
-            if hasattr(g, "extra"):
-                extra.update(g.extra())
-        meta = dict(scene=scene.name, info=scene.info, params=params.to_dict(),
-                    backend=stepper.name, solver=getattr(stepper, "solver", solver),
-                    n_particles=scene.counts(), threads=getattr(stepper, "threads", threads),
-                    steps=len(times) - 1, t_end=t_end, t_reached=times[-1] if times else 0.0,
-                    wall_seconds=wall, compile_seconds=compile_seconds,
-                    particle_steps_per_second=particle_steps / wall if wall > 0 else 0.0,
-                    status=status, message=message, warnings=warn_list,
-                    releases=released,
-                    group_names={str(k): v for k, v in scene.group_names.items()},
-                    gravity_dir=list(scene.gravity_dir), domain=list(scene.domain))
-        meta.update(getattr(stepper, "meta", None) or {})
-        return Result(meta=meta, series=series, snapshots=snap,
-                      static={"group": scene.group.copy(), "kind0": scene.kind.copy()},
-                      extra=extra)
-
-    def fail(reason, text, t, k, particle=None):
-        where = ""
-        if particle is not None:
-            x, y = state.pos[particle]
-            where = (f", particle {particle} ({KIND_NAMES[int(state.kind[particle])]}, "
-                     f"at x={x:.4g} m, y={y:.4g} m)")
-        msg = f"run unstable at t={t:.4f} s, step {k}{where}: {text}"
-        raise SimulationUnstable(msg, t=t, step=k, particle=particle, reason=reason,
-                                 result=result("unstable", msg))
-
-    pending = [dict(r) for r in scene.info.get("releases", ())]
-    released = []
+    rec = Recorder(scene, params, gauges, stepper, solver=solver, threads=threads,
+                   t_end=t_end, compile_seconds=compile_seconds)
 
     t, k = 0.0, 0
     bad = _first_bad(state)
     if bad is not None:
-        fail("nan", "non-finite position or velocity in the initial state", t, k, bad)
-    record(0.0, (0.0, 0, 0.0, 0.0, 0, 0, 0, 0, 0))
-    snapshot(0.0)
+        rec.fail(state, "nan", "non-finite position or velocity in the initial state", t, k,
+                 bad)
+    rec.record(0.0, (0.0, 0, 0.0, 0.0, 0, 0, 0, 0, 0), state)
+    rec.snapshot(0.0, state)
     next_snap = snapshot_interval
-    next_report = wall0
+    next_report = rec.wall0
     thin_warned = False
     n_fixed = steps_needed(t_end, params)
     # the per-step checks in one compiled pass when numba is there (same answers)
@@ -262,18 +198,12 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     active = umax2 = None
     while (k < n_fixed) if not params.adaptive_dt else (t < t_end - 1e-9 * params.dt):
         if cancel is not None and cancel():
-            raise Cancelled(f"run cancelled at t={t:.3f} s", result=result("cancelled",
-                                                                           "cancelled"))
-        for rel in [r for r in pending if t >= r["t"] - 1e-9 * params.dt]:
-            if _space_is_free(state, scene, rel, l0):
-                _release(state, scene, rel)
-                active = umax2 = None        # kinds changed: count afresh
-                pending.remove(rel)
-                released.append(dict(t_planned=rel["t"], t_released=t, delay=t - rel["t"],
-                                     group=rel["group"], particles=rel["stop"] - rel["start"]))
-                if t - rel["t"] > 0.5 * params.dt:
-                    warn_list.append(f"the block planned for t={rel['t']:g} s waited "
-                                     f"{t - rel['t']:.3f} s for its space to clear")
+            raise Cancelled(f"run cancelled at t={t:.3f} s",
+                            result=rec.result("cancelled", "cancelled"))
+        # 1 the scene's later blocks (a surge train)
+        if release_blocks(rec, state, scene, t, params.dt, l0):
+            active = umax2 = None        # kinds changed: count afresh
+        # 2 the time step
         dt = params.dt
         if params.adaptive_dt:
             if umax2 is None:
@@ -287,15 +217,17 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
             dt = min(dt, t_end - t)
         if active is None:
             active = int(np.count_nonzero(state.kind != GHOST))
+        # 3 the step (the backend)
         previous = state
         try:
             state, info = stepper.step(state, dt)
         except PressureSolveError as e:
             state = previous
-            fail("pressure-solve", str(e), t + dt, k + 1)
+            rec.fail(state, "pressure-solve", str(e), t + dt, k + 1)
         k += 1
         t = k * params.dt if not params.adaptive_dt else t + dt
-        particle_steps += active
+        rec.particle_steps += active
+        # 4 the checks: NaN, a particle through a wall, the Courant number
         if fast_checks:
             bad, wall_hit, active, umax2 = loop_kernels.step_checks(
                 state.pos, state.vel, state.p, state.kind, solids, l0)
@@ -309,32 +241,52 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
             wall_hit = None if bad is not None else _through_wall(state, scene.solids, l0)
         if bad is not None:
             state = previous        # keep the last finite state; name where the particle was
-            fail("nan", "a position, velocity or pressure became NaN or infinite in this "
-                 "step (the position given is the particle's at the start of the step)",
-                 t, k, bad)
+            rec.fail(state, "nan", "a position, velocity or pressure became NaN or infinite "
+                     "in this step (the position given is the particle's at the start of "
+                     "the step)", t, k, bad)
         if info.courant > params.courant_stop:
             fluid = state.kind == FLUID
             speed = np.where(fluid, np.hypot(state.vel[:, 0], state.vel[:, 1]), -1.0)
-            fail("courant", f"Courant number {info.courant:.3g} exceeds courant_stop="
-                 f"{params.courant_stop:g} (dt={dt:g} s, l0={l0:g} m): use a smaller dt or "
-                 f"adaptive_dt=True", t, k, int(np.argmax(speed)))
+            rec.fail(state, "courant", f"Courant number {info.courant:.3g} exceeds "
+                     f"courant_stop={params.courant_stop:g} (dt={dt:g} s, l0={l0:g} m): use "
+                     f"a smaller dt or adaptive_dt=True", t, k, int(np.argmax(speed)))
         if wall_hit is not None:
-            fail("through-wall", "a fluid particle went through a wall", t, k, wall_hit)
+            rec.fail(state, "through-wall", "a fluid particle went through a wall", t, k,
+                     wall_hit)
         if info.n_fluid_inner == 0 and np.any(state.kind == FLUID) and not thin_warned:
             thin_warned = True
             text = (f"at t={t:.3f} s every fluid particle is free surface: pressure "
                     f"vanishes (the water is a layer only a particle or two deep, l0 = "
                     f"{l0:g} m); from here on it moves under gravity, viscosity and "
                     f"collisions only: use a smaller l0 to resolve it")
-            warn_list.append(text)
+            rec.warnings.append(text)
             warnings.warn(text, RuntimeWarning, stacklevel=2)
-        record(t, (dt,) + tuple(info))
+        # 5 the output: gauges, snapshots, progress
+        rec.record(t, (dt,) + tuple(info), state)
         if t >= next_snap - 1e-9:
-            snapshot(t)
+            rec.snapshot(t, state)
             next_snap += snapshot_interval
         if progress is not None:
             now = time.perf_counter()
             if now >= next_report or t >= t_end - 1e-9 * dt:
-                progress(t, t_end, k, now - wall0)
+                progress(t, t_end, k, now - rec.wall0)
                 next_report = now + 0.25
-    return result("ok")
+    return rec.result("ok")
+
+
+def release_blocks(rec, state, scene, t, dt, l0) -> bool:
+    """The later blocks of ``scene`` due by ``t`` whose space is free of water become fluid
+    (in ``state``, in place; ``rec`` notes each release and a late one); True if any
+    did."""
+    changed = False
+    for r in [r for r in rec.pending if t >= r["t"] - 1e-9 * dt]:
+        if _space_is_free(state, scene, r, l0):
+            _release(state, scene, r)
+            changed = True
+            rec.pending.remove(r)
+            rec.released.append(dict(t_planned=r["t"], t_released=t, delay=t - r["t"],
+                                     group=r["group"], particles=r["stop"] - r["start"]))
+            if t - r["t"] > 0.5 * dt:
+                rec.warnings.append(f"the block planned for t={r['t']:g} s waited "
+                                    f"{t - r['t']:.3f} s for its space to clear")
+    return changed
