@@ -272,7 +272,7 @@ def run_spec(spec: RunSpec, cache: ResultCache | None = None, *, backend=None, p
     key, desc = _key_and_description(spec, scene, backend)
     return cache.get_or_compute(key, compute, description=desc, progress=progress,
                                 cancel=cancel, estimate_s=estimate(
-                                    spec, cache, backend, workers)["seconds_uncached"])
+                                    spec, cache, backend, workers, scene)["seconds_uncached"])
 
 
 def _key_and_description(spec, scene, backend):
@@ -289,12 +289,13 @@ def _key_and_description(spec, scene, backend):
 
 
 def estimate(spec: RunSpec, cache: ResultCache | None = None, backend=None,
-             workers=None) -> dict:
+             workers=None, scene=None) -> dict:
     """What the page says before a run: {'cached', 'seconds', 'particles', 'steps', 'text'}.
 
-    K runs on w workers take ceil(K / w) times one run (the workers run in parallel)."""
+    K runs on w workers take ceil(K / w) times one run (the workers run in parallel).
+    ``scene``: ``spec.scene()`` when the caller has built it (`run_spec` has)."""
     backend = backend or default_backend()
-    scene = spec.scene()
+    scene = spec.scene() if scene is None else scene
     step = scene.params.dt
     if scene.params.adaptive_dt:
         step = min(step, scene.params.courant * scene.l0 / SURGE_SPEED)
