@@ -105,6 +105,15 @@ def test_a_new_term_is_one_file_and_one_line_and_runs_on_both_backends(half_term
     assert np.max(np.abs(p_textbook - p_ref)) > 100 * REL * scale
 
 
+def test_the_command_line_and_the_sweep_offer_the_new_term(half_term):
+    from mps.cli.main import build_parser
+    ap = build_parser(external=False)
+    assert ap.parse_args(["weir", "--source", "half", "--out", "x"]).source == "half"
+    assert ap.parse_args(["sweep", "--source", "half", "--out", "x"]).source == "half"
+    with pytest.raises(SystemExit):
+        ap.parse_args(["weir", "--source", "quarter", "--out", "x"])
+
+
 def test_the_throwaway_term_is_gone_after_the_test():
     assert "half" not in SOURCES
     with pytest.raises(ValueError):
