@@ -23,7 +23,7 @@ PAPER = "Arai, Murata, Kanehara (Meijo University), the surge-over-a-weir paper,
 #: hard-case tests use these names): one table, `mps.schemes.table`; see mps/schemes/
 #: for each source term's equation
 from mps.schemes.table import (COMPRESSIBILITY_FORMS, GRADIENTS, LAPLACIANS,  # noqa: E402
-                               SCHEMES, SOURCES)
+                               SCHEMES, SOURCES, source_doc)
 #: the textbook program's artificial compressibility [1/Pa]
 TEXTBOOK_COMPRESSIBILITY = 0.45e-9
 
@@ -70,10 +70,7 @@ class Params:
                       TEXTBOOK, 0.0, 1.0, lo_open=True)
     compressibility: float = _p(TEXTBOOK_COMPRESSIBILITY, "artificial compressibility; adds c/dt^2 to the "
                                 "PPE diagonal [1/Pa]", TEXTBOOK, 0.0, 1.0e-3)
-    source: str = _p("textbook", "PPE source term: 'textbook' = gamma/dt^2 (n*-n0)/n0; "
-                     "'mixed' = Tanaka & Masunaga (2010) density + divergence mix; "
-                     "'hs' = Khayyer & Gotoh (2009) higher-order source (Dn/Dt)*/(n0 dt); "
-                     "'hs-ecs' = hs + their error-compensating source (2011)",
+    source: str = _p("textbook", "PPE source term: " + source_doc(),
                      TEXTBOOK + "; Tanaka & Masunaga, J. Comput. Phys. 229 (2010); "
                      "Khayyer & Gotoh, Coastal Eng. 56 (2009) 419-440 and J. Comput. Phys. "
                      "230 (2011) 3093-3118", choices=SOURCES)

@@ -49,8 +49,7 @@ def compiled(pos, vel, kind, bc, off, offn, nbr, inv, params, consts, dt, n_star
     _halve(bc, b)
 
 
-TERM = SourceTerm("half", "half the textbook source", numpy_source, fused="textbook",
-                  compiled=compiled)
+TERM = SourceTerm("half", numpy_source, fused="textbook", compiled=compiled)
 '''
 
 REL = 1e-6
@@ -60,7 +59,8 @@ REL = 1e-6
 def half_term(tmp_path, monkeypatch):
     (tmp_path / "throwaway_half.py").write_text(textwrap.dedent(TERM_FILE))
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setitem(table.SOURCE_TERMS, "half", "throwaway_half:TERM")   # the one line
+    monkeypatch.setitem(table.SOURCE_TERMS, "half",                          # the one line
+                        ("throwaway_half:TERM", "half the textbook source"))
     return "half"
 
 

@@ -29,9 +29,9 @@ class SourceTerm:
     ``fused``: the source the fused compiled kernel computes ('textbook' or 'mixed').
     ``compiled(pos, vel, kind, bc, off, offn, nbr, inv, params, consts, dt, n_star, b)``:
     the compiled stage that then rewrites the inner rows of ``b`` in place, or None.
-    ``reads``: the `Params` fields the term uses besides dt (for the docs and the menu)."""
+    ``reads``: the `Params` fields the term uses besides dt (for the docs and the menu).
+    What the term is in words is its line in the table (`table.source_doc`)."""
     name: str
-    doc: str
     numpy: Callable
     fused: str = "textbook"
     compiled: Callable | None = None
@@ -40,9 +40,9 @@ class SourceTerm:
 
 def source_term(name: str) -> SourceTerm:
     """The `SourceTerm` registered as ``name`` in ``table.SOURCE_TERMS``."""
-    path = SOURCE_TERMS.get(name) if isinstance(name, str) else None
-    if path is None:
+    line = SOURCE_TERMS.get(name) if isinstance(name, str) else None
+    if line is None:
         raise ValueError(f"source={name!r} is not allowed; source must be one of "
                          f"{', '.join(repr(s) for s in SOURCE_TERMS)}")
-    module, _, obj = path.partition(":")
+    module, _, obj = line[0].partition(":")
     return getattr(importlib.import_module(module), obj)

@@ -27,5 +27,4 @@ def compiled(pos, vel, kind, bc, off, offn, nbr, inv, params, consts, dt, n_star
                      n_star, ecs, b)
 
 
-TERM = SourceTerm("hs", "Khayyer & Gotoh (2009) higher-order source (Dn/Dt)*/(n0 dt)",
-                  numpy_source, fused="textbook", compiled=compiled)
+TERM = SourceTerm("hs", numpy_source, fused="textbook", compiled=compiled)

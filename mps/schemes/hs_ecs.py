@@ -16,5 +16,5 @@ def numpy_source(pairs_lap, bc, n_star, kind, vel_star, params, consts, dt):
     return b + ppe.ecs_term(bc, n_star, dndt, consts.n0_n, dt)
 
 
-TERM = SourceTerm("hs-ecs", "hs + the error-compensating source (2011)", numpy_source,
-                  fused="textbook", compiled=functools.partial(hs.compiled, ecs=True))
+TERM = SourceTerm("hs-ecs", numpy_source, fused="textbook",
+                  compiled=functools.partial(hs.compiled, ecs=True))

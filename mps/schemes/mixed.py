@@ -16,5 +16,4 @@ def numpy_source(pairs_lap, bc, n_star, kind, vel_star, params, consts, dt):
 
 
 #: computed whole by the fused kernel with its ``mixed`` switch on
-TERM = SourceTerm("mixed", "Tanaka & Masunaga (2010) density + divergence mix",
-                  numpy_source, fused="mixed", reads=("mixed_weight",))
+TERM = SourceTerm("mixed", numpy_source, fused="mixed", reads=("mixed_weight",))

@@ -10,5 +10,4 @@ def numpy_source(pairs_lap, bc, n_star, kind, vel_star, params, consts, dt):
 
 
 #: computed whole by the fused kernel (`mps.fast.stages.number_density_and_source`)
-TERM = SourceTerm("textbook", "gamma/dt^2 (n*-n0)/n0, Eq. (8) relaxed", numpy_source,
-                  fused="textbook", reads=("gamma",))
+TERM = SourceTerm("textbook", numpy_source, fused="textbook", reads=("gamma",))
