@@ -1,7 +1,7 @@
 """The class dashboard: the surge over a weir, with the pond and the slope as switches.
 
 `app/dashboard.ipynb` (the Voila entry) only calls `build()`; everything else is here, so
-it can be tested without a browser (tests/test_dashboard.py)::
+it can be tested without a browser (tests/app/test_dashboard.py)::
 
     from app.dashboard import build
     dash = build()          # a Dashboard; dash.widget is the page

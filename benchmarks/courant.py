@@ -7,7 +7,7 @@ The step of a run at Courant number C is dt = min(C l0 / (|u|max + g dt), dt_max
 free-fall speed of the scene's water height H: so C is also the Courant number of the
 flow's own velocity scale, and the still tank (|u| ~ 0) is swept too.
 
-Scenes and their accuracy (the validation bounds of tests/test_validation.py):
+Scenes and their accuracy (the validation bounds of tests/validation/test_validation.py):
 - still tank (H = 0.5 m, H/l0 = 20, 1 s): |time-mean bed pressure error| <=
   `mps.validation.TANK_MEAN_BOUND`;
 - Martin & Moyce (a/l0 = 20, 0.2 s, all of Table 2): aligned RMS front error <=

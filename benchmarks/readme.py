@@ -234,7 +234,7 @@ def run_validation() -> dict:
     import math
     from mps.scenes.flume import wet_bed_dam_break
     from mps.scenes.rating import weir_rating
-    # the cases of tests/test_validation_bore.py and tests/test_validation_weir.py
+    # the cases of tests/validation/test_validation_bore.py and tests/validation/test_validation_weir.py
     h0, h0_over_l0, tau_end = 0.1, 20, 8.1
     bores = []
     for ratio in (0.1, 0.45):

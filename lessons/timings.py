@@ -5,14 +5,14 @@
     python -m lessons.timings 08 06a       # only these lessons (the others keep their rows)
     python -m lessons.timings --readme     # only re-render the README from timings.json
 
-Each notebook runs with nbclient in its own folder, as `tests/test_notebooks.py` runs it
+Each notebook runs with nbclient in its own folder, as `tests/course/test_notebooks.py` runs it
 (`app.timings.notebook_times` does the running and the clock).  Run it with a warm numba
 cache (any earlier run of the lessons or `python -m mps warm` leaves one): the first run on
 a fresh machine also compiles the fast path, which lesson 00 states on its own.
 
 The results file records, for every lesson, the seconds, whether it ran without an error,
 when (UTC), and the machine's core count and 1-minute load average at its start: the times
-of a shared machine depend on what else runs.  `tests/test_lesson_timings.py` checks that
+of a shared machine depend on what else runs.  `tests/course/test_lesson_timings.py` checks that
 the README's runtime column is what this module renders from the file, so no runtime in the
 README is typed by hand.
 """

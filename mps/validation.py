@@ -17,13 +17,13 @@ from mps.scenes import MM_A
 
 #: Martin & Moyce aligned each run's clock so that Z = 1.44 at T = 1.19
 MM_ALIGN_Z, MM_ALIGN_T = 1.44, 1.19
-#: bound on the still tank's time-mean bed pressure error (tests/test_validation.py says why)
+#: bound on the still tank's time-mean bed pressure error (tests/validation/test_validation.py says why)
 TANK_MEAN_BOUND = 0.03
 #: bound on Martin & Moyce's aligned RMS front error (the data's own scatter is 2.6-4.5%)
 MM_RMS_BOUND = 0.06
-#: bounds on the wet-bed bore against Stoker (tests/test_validation_bore.py says why)
+#: bounds on the wet-bed bore against Stoker (tests/validation/test_validation_bore.py says why)
 BORE_SPEED_BOUND, BORE_HEIGHT_BOUND = 0.05, 0.10
-#: bounds on the weir rating against the weir formulas (tests/test_validation_weir.py)
+#: bounds on the weir rating against the weir formulas (tests/validation/test_validation_weir.py)
 RATING_MEAN_BOUND, RATING_RMS_BOUND = 0.10, 0.20
 
 

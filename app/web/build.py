@@ -193,7 +193,7 @@ def run_cache_path(cache: Path, slope, pond, t_end, frame_interval, backend, eha
 def bundle_scene(slope, pond):
     """The scene of the bundle's run at ``slope`` degrees with or without the pond: the
     class scene, `mps.scenes.weir.class_scene`, with its own step rule (the dashboard's
-    default run is the same scene, tests/test_class_scene.py)."""
+    default run is the same scene, tests/scenes/test_class_scene.py)."""
     from mps.scenes.weir import class_scene
     return class_scene(slope, pond)
 

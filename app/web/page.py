@@ -1,7 +1,7 @@
 """The web page's Python: standard library only, for Pyodide (Python 3.14) and CPython (3.11).
 
 Everything the page computes lives here so that it can be unit-tested in CPython
-(tests/test_web.py); ``main.py`` only wires it to the DOM.
+(tests/app/test_web.py); ``main.py`` only wires it to the DOM.
 
 The explore bundle
 ------------------

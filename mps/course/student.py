@@ -41,7 +41,7 @@ stage.  So a wall is "water that is not allowed to move":
 
 With no walls at all (every particle fluid) and ``compressibility=0`` in the parameters,
 `teaching_step` with the reference functions is the engine's `mps.physics.step.step` (dense
-solver) to rounding: tests/test_teaching.py checks that.
+solver) to rounding: tests/course/test_teaching.py checks that.
 """
 from __future__ import annotations
 

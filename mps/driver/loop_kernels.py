@@ -6,7 +6,7 @@ through a section).  In numpy each of these is a handful of whole-array operatio
 few microseconds each; at a millisecond per step on the class scene they added up to a
 fifth of the run.  With numba installed the same quantities come from the single loops
 below; without it (in the browser) the numpy code in `mps.driver.simulate`, `mps.driver.gauges` and
-`mps.driver.hydrograph` runs instead.  ``tests/test_loop_kernels.py`` holds the two to the
+`mps.driver.hydrograph` runs instead.  ``tests/driver/test_loop_kernels.py`` holds the two to the
 same answers.
 
 ``AVAILABLE`` says whether the compiled versions exist.

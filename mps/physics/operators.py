@@ -79,7 +79,7 @@ def laplacian_coefficients(r, re: float, n0: float, lambda0: float, form: str = 
 
     What was checked and what was not: the kernel (the derivatives of the weight (5)) is
     checked against a finite difference of `mps.physics.kernel.weight`
-    (tests/test_schemes.py); the constant 1/n0 is the model as it is usually quoted, not
+    (tests/schemes/test_schemes.py); the constant 1/n0 is the model as it is usually quoted, not
     verified against the paper's text (not available here).  It is not normalised like
     (6) by (7): on the square lattice (re = 3.1 l0) it gives 1.86 times the Laplacian of
     |r|^2 (1.5 times in the continuum limit).  A variant normalised to be exact there
@@ -123,7 +123,7 @@ def number_density_rate(pairs, u: np.ndarray, re: float, n: int) -> np.ndarray:
     (positive where particles approach: the density is rising).  ``u`` has shape (n, 2);
     the caller decides which velocities count (the pressure stage passes u* of fluid
     particles and zero for walls).  It is the exact rate of change of `number_density`
-    under the motion r -> r + t u at t = 0, which tests/test_schemes.py checks against a
+    under the motion r -> r + t u at t = 0, which tests/schemes/test_schemes.py checks against a
     finite difference of `number_density`.
     """
     u = np.asarray(u, dtype=float)
@@ -145,7 +145,7 @@ def gradient_cmps(pairs, p: np.ndarray, re: float, n0: float, n: int) -> np.ndar
     Every pair pushes apart, as the textbook gradient (3) with (P_j - P-hat_i) does,
     because P >= 0 after `mps.physics.pressure.clip_negative`.  On a full neighbourhood of
     a regular lattice Sigma_j (r_j - r_i) w/r^2 = 0, so the P_i term drops out and the
-    sum is Eq. (3) itself: exact for a linear field, like (3) (tests/test_schemes.py).
+    sum is Eq. (3) itself: exact for a linear field, like (3) (tests/schemes/test_schemes.py).
     Returns an (n, 2) array.
 
     Why not the form with P-hat: the published pair term is usually quoted as

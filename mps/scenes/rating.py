@@ -37,7 +37,7 @@ def weir_rating(l0: float = 0.01, head: float = 0.1, weir_thickness: float = WEI
                 dt: float | None = None, **params) -> "Scene":
     """Build the rating scene (see the module docstring).  Extra keywords go to `Params`.
 
-    The defaults are the tested case (tests/test_validation_weir.py): H/l0 = 10 at the
+    The defaults are the tested case (tests/validation/test_validation_weir.py): H/l0 = 10 at the
     start; at l0 = 0.01 m a head of 0.08 m over a 0.8 m reservoir (H/l0 from 6 down to 3)
     missed the formula by 40% RMS: too few particles over the crest.
     ``dt`` defaults to 0.04 s/m x l0 (the textbook's ratio).  Dimensions are rounded down
@@ -93,7 +93,7 @@ def weir_rating(l0: float = 0.01, head: float = 0.1, weir_thickness: float = WEI
 
 
 #: the rating scene for the scene registry (`mps.scenes.registry`): the tested case of
-#: tests/test_validation_weir.py is the default (head 0.1 m, reservoir 1.2 m, l0 = 0.01 m)
+#: tests/validation/test_validation_weir.py is the default (head 0.1 m, reservoir 1.2 m, l0 = 0.01 m)
 SCENES = (
     SceneEntry("weir-rating", "a reservoir draining over the weir: rating curve q(H) against "
                "the weir formulas", weir_rating,

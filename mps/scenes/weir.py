@@ -53,7 +53,7 @@ PAPER_BLOCK = ((0.5, 0.4), (1.5, 0.2))
 #: (RMS <= 11% of the peak, peak <= 24%, volume over the weir <= 9%, 1.5 times the full
 #: scene's spread under solver-tolerance perturbations), against the full scene with the
 #: same step rule and against the full scene at the paper's fixed 0.001 s
-#: (tests/test_weir.py).
+#: (tests/scenes/test_weir.py).
 PAPER_L0, PAPER_DT = 0.02, 0.001
 
 

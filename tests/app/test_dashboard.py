@@ -1,5 +1,5 @@
 """The dashboard's builder and logic, without a browser (the browser tests are in
-tests/test_dashboard_browser.py).
+tests/app/test_dashboard_browser.py).
 
 Runs are short (t_end = 1.5 s of the class scene: the surge has passed x = 4.0 m by then)
 so that the file takes well under a minute.  The engine is deterministic, so the
@@ -36,7 +36,7 @@ from mps.output.result import Result
 from mps.scenes.weir import class_scene
 from mps.driver.simulate import run
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 T_SHORT = 1.5
 #: waits for a run: far longer than any run here takes, so only a hang trips them  # hang guard
 HANG_S = 300

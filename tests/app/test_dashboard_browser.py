@@ -29,7 +29,7 @@ from helpers import free_port
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1", "[::1]"}
 FIGURES = {}
 
@@ -87,7 +87,7 @@ class Server:
         self.log = open(self.log_path, "w")
         self.proc = subprocess.Popen(
             # --runs=1: single runs per click (the default is an ensemble of 4 on worker
-            # processes, whose views tests/test_dashboard.py covers); the 10-session test
+            # processes, whose views tests/app/test_dashboard.py covers); the 10-session test
             # then stays at 5 distinct runs and the readout equals the engine's one run
             [sys.executable, "-m", "app.serve", f"--port={self.port}", "--no-browser",
              f"--cull-idle={cull_s}", "--runs=1", *args] + ([] if ip == "127.0.0.1" else [f"--ip={ip}"]),

@@ -1,7 +1,7 @@
 """CPython tests of the web page's Python (app/web): the bundle format, the readouts, the
 drawing geometry, the live mode's computation (run here with numpy: no Pyodide numpy can be
 had on this machine), the build's pieces and the server.  The browser side is in
-tests/test_web_browser.py.
+tests/app/test_web_browser.py.
 """
 from __future__ import annotations
 

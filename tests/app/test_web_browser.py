@@ -6,7 +6,7 @@ app/web/build/cache) into a temporary folder, serves it with ``python -m app.web
 on a free port and drives it.  Every request of every page is recorded; anything not on
 127.0.0.1 is aborted and fails the test.  numpy cannot be loaded in the browser here, so
 the live mode is tested for its failure path (the notice, within 10 s); its computation
-is tested in CPython (tests/test_web.py).
+is tested in CPython (tests/app/test_web.py).
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ from helpers import free_port
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: boot of Pyodide + PyScript from the local runtime: 5-8 s measured in headless Chromium
 #: on this 2-core machine; a generous bound so a loaded CI machine does not fail it
 BOOT_TIMEOUT_MS = 90_000

@@ -1,5 +1,5 @@
-"""``python tests/cli_kill_at.py POINT ARGS...``: run ``python -m mps ARGS`` and SIGKILL
-this process at one point of writing the output folder (tests/test_cli_faults.py).
+"""``python tests/cli/cli_kill_at.py POINT ARGS...``: run ``python -m mps ARGS`` and SIGKILL
+this process at one point of writing the output folder (tests/cli/test_cli_faults.py).
 
 POINT: ``npz`` (half-way into result.npz), ``after-npz`` (result.npz written), ``png``
 (half-way into the first PNG), ``summary`` (half-way into summary.json), ``before-swap``

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 LESSONS = sorted((ROOT / "lessons").glob("[0-9][0-9]*_*.ipynb"))
 #: a lesson's cells run for 5-60 s on the development machine; 10 min per cell means
 #: something hangs, not that the machine is busy  # hang guard

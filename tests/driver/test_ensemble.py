@@ -25,7 +25,7 @@ from mps.run import weir_spec
 from mps.ensemble.stats import describe, pond_effect
 from mps.physics.kinds import FLUID
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = dict(l0=0.08, x_end=7.0, dt=0.005)
 T_END = 2.0
 

@@ -4,7 +4,7 @@ The row kernels compute every row as the serial ones do, only on two ranges of p
 at once, so they are held *bitwise* equal to the serial kernels (no tolerance).  The
 pressure solve on two threads orders the unknowns differently (two blocks and their
 separator), so its solution differs from the serial one by the solver tolerance only; it
-is checked against a dense direct solve (see `tests/test_twolevel.py` for the
+is checked against a dense direct solve (see `tests/fast/test_twolevel.py` for the
 tolerance argument).
 """
 from __future__ import annotations

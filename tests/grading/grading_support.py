@@ -54,7 +54,7 @@ EXERCISES = {
 }
 
 #: the points of each exercise: the one table of weights (lessons/exercises/README.md shows
-#: it; tests/test_grader_selfcheck.py checks that the two agree).  An exercise's points are
+#: it; tests/course/test_grader_selfcheck.py checks that the two agree).  An exercise's points are
 #: its weight times the fraction of its tests passed, 0 for `uses-engine` and `forbidden`.
 POINTS = {
     "ex01_weight": 5,

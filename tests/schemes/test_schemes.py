@@ -11,8 +11,8 @@
   its solution at every dt and every c (the textbook form pulls it towards 0 by a
   dt-dependent amount), and the still tank's bed pressure does not change with dt by more
   than its noise.
-(numba = numpy for every option: tests/test_backends.py; every scheme on the hard cases:
-tests/test_hard_cases.py and tests/test_stability.py.)
+(numba = numpy for every option: tests/fast/test_backends.py; every scheme on the hard cases:
+tests/driver/test_hard_cases.py and tests/driver/test_stability.py.)
 """
 from __future__ import annotations
 
@@ -241,7 +241,7 @@ def test_cmps_gradient_is_exact_for_a_linear_field_on_a_lattice(slope):
 
 
 def test_still_tank_is_hydrostatic_with_the_cmps_gradient():
-    """The validation's still tank (l0 = 0.025 m, 0.5 m deep, 2 s; tests/test_validation.py
+    """The validation's still tank (l0 = 0.025 m, 0.5 m deep, 2 s; tests/validation/test_validation.py
     says why its bound is 3%) with ``gradient='cmps'``: the bed probe's time-mean over the
     last second is hydrostatic within the same TANK_MEAN_BOUND (measured -1.4%, spread
     14%: the textbook gradient gives +2.0%, spread 30%).  The form with P-hat failed this

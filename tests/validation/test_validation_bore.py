@@ -18,7 +18,7 @@ follows it once the initial jet has collapsed, while the depth behind the front 
 the roller or the undulations.  The numbers 5% and 10% are this project's reading of that,
 not a published bound: 5% in speed is the few per cent a 2D front sits off the
 shallow-water one plus this test's own reading error (the front is read to about a bin,
-2 l0, over 0.45 m of travel: about 1%; `tests/test_validation_measures.py` holds the
+2 l0, over 0.45 m of travel: about 1%; `tests/validation/test_validation_measures.py` holds the
 method to 0.5% on Stoker's own profile); 10% in height is the order of the roller and
 undulation amplitude the window averages over.  A wrong gravity-wave speed (a pressure
 off by a factor) moves the bore speed by tens of per cent.
