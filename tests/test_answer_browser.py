@@ -2,8 +2,8 @@
 dashboard after a class run and the web page for every run of its bundle show
 `mps.answer.sentence`, rendered here again from the repository's results files.
 
-Uses the helpers of tests/test_dashboard_browser.py (its Voila `Server`, `open_dashboard`,
-`run_and_wait`) and tests/test_web_browser.py (`open_page`, `set_range`, `set_pond`, the
+Uses the helpers of tests/app/test_dashboard_browser.py (its Voila `Server`, `open_dashboard`,
+`run_and_wait`) and tests/app/test_web_browser.py (`open_page`, `set_range`, `set_pond`, the
 --quick build), with fixtures of its own names so both files can run in one session."""
 from __future__ import annotations
 

@@ -121,9 +121,7 @@ def check_sweep(args, stream=None) -> dict:
     import sys
     from mps.cli import flags
     from mps.cli.progress import RATES, _minutes
-    from mps.cli.sweep import check_ensemble_args
-    from mps.ensemble.member import factory
-    from mps.sweep import PONDS, check_l0s
+    from mps.sweep import PONDS, SCENES, check_l0s
     stream = sys.stderr if stream is None else stream
     check_ensemble_args(args)
     check_ensemble_values(args)
@@ -146,7 +144,9 @@ def check_sweep(args, stream=None) -> dict:
         raise ValueError(f"--max-steps {max_steps}: must be a whole number >= 1")
     check_out_folder(args.out, "--out")
     # the finest member fixes the budget: its dt (the scene's, or --dt) and its size
-    scene = factory(args.scene)(**dict(kw, l0=min(l0s), pond=True))
+    if args.scene not in SCENES:
+        raise ValueError(f"--scene {args.scene}: must be one of {', '.join(SCENES)}")
+    scene = SCENES[args.scene](**dict(kw, l0=min(l0s), pond=True)).build()
     steps = flags.steps_needed(t_end, scene.params)
     if steps > max_steps:
         least = " at least" if scene.params.adaptive_dt else ""
@@ -201,3 +201,41 @@ def check_web_build(args) -> None:
     jobs = getattr(args, "jobs", None)
     if jobs is not None and not 1 <= jobs <= 1024:
         raise ValueError(f"--jobs {jobs}: must be a whole number in [1, 1024]")
+
+
+# ----------------------------------------------------------------------------------------
+# the ensemble flags (``--ensemble K --seed --jitter --workers --scheduler | --dask``)
+def scheduler_of(args):
+    """None (process pool), 'local' or the scheduler address given on the command line."""
+    if getattr(args, "scheduler", None):
+        return args.scheduler
+    return "local" if getattr(args, "dask", None) == "local" else None
+
+
+def check_ensemble_args(args):
+    """Refuse what ``--ensemble`` cannot combine with, and bad ensemble values, before any
+    member starts (ValueError naming the flag and what is allowed)."""
+    from mps.ensemble import check_options
+    from mps.ensemble.member import COUNT_MAX, JITTER_MAX
+    k = args.ensemble
+    if isinstance(k, int) and not 1 <= k <= COUNT_MAX:
+        raise ValueError(f"--ensemble {k}: K must be a whole number in [1, {COUNT_MAX}]")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: the seed must be a whole number >= 0")
+    j = args.jitter
+    if not (j == j and abs(j) != float("inf") and 0 <= j <= JITTER_MAX):
+        raise ValueError(f"--jitter {j}: the jitter must be a finite number in "
+                         f"[0, {JITTER_MAX:g}] (units of l0)")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: must be a whole number >= 1")
+    if args.workers is not None and getattr(args, "scheduler", None):
+        raise ValueError("--workers cannot be combined with --scheduler (the cluster "
+                         "has its own workers); allowed: --workers with the process pool "
+                         "or with --dask local")
+    if getattr(args, "surges", None) not in (None, 1):
+        raise ValueError(f"--ensemble cannot be combined with --surges {args.surges}: "
+                         f"ensembles are of a single surge (--surges 1)")
+    if getattr(args, "threads", 1) not in (1, None):
+        raise ValueError(f"--ensemble cannot be combined with --threads {args.threads}: "
+                         f"each member runs serially (--threads 1); use --workers")
+    check_options(k if k is not None else 1, args.seed, j, args.workers, scheduler_of(args))

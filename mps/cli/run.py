@@ -109,17 +109,13 @@ def run_scene(entry, views, args) -> int:
     from mps.errors import SimulationUnstable, Cancelled
     from mps.output.fields import field_warnings
     from mps.output.result import OutputFolder, new_run_id
-    from dataclasses import fields
-    from mps.params import Params
-
-    params = flags.check_params(flags.given(args, [f.name for f in fields(Params)]))
-    options = flags.given(args, [o.name for o in entry.options])
     flags.check_run_flags(args)
+    spec = flags.spec_of(entry, args)
     folder = OutputFolder(args.out, open=False, flag="--out")     # checked, not made
     with folder, StopRequest(args.max_steps) as stop:
         args.stop_request = stop                # the ensemble's members stop with the run
-        scene = entry.build(options, params)
-        t_end = args.t_end if args.t_end is not None else entry.t_end(options)
+        scene = spec.build()
+        t_end = spec.t_end
         steps = flags.check_times(t_end, scene.params, args.max_steps)
         views.check(scene, t_end, args)
         folder.open()                           # every check passed: now make the folder

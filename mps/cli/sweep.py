@@ -9,8 +9,8 @@ How the lead wires it into the command line (``mps/cli/``):
 - ``weir --ensemble K``: in the weir command's ``add_parser`` call
   ``sweep.add_ensemble_flags(p)``; in its builder, when ``args.ensemble`` is set, call
   ``sweep.check_ensemble_args(args)`` before the run, then
-  ``summary["ensemble"] = sweep.ensemble_summary(args, scene_kwargs, t_end)`` with the
-  keywords the weir command gives `mps.scenes.weir.weir_surge` (pond included).
+  ``summary["ensemble"] = sweep.ensemble_summary(args, run)`` with the command's own
+  `mps.run.RunSpec` (`mps.cli.flags.spec_of`).
   Member 0 is the unperturbed scene, bitwise the command's own single run.
 
 ``--jitter`` is in units of l0 (default 1e-6).  ``--workers`` is the number of worker
@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+# the ensemble flags' checks live with every command's checks
+from mps.cli.checks import check_ensemble_args, scheduler_of  # noqa: F401
 
 EXIT_OK, EXIT_INPUT = 0, 2
 DEFAULT_L0S = (0.04, 0.03, 0.02, 0.015)
@@ -51,42 +54,6 @@ def add_ensemble_flags(p, default_count=None):
                    help="run the members on a local Dask cluster (127.0.0.1)")
 
 
-def scheduler_of(args):
-    """None (process pool), 'local' or the scheduler address given on the command line."""
-    if getattr(args, "scheduler", None):
-        return args.scheduler
-    return "local" if getattr(args, "dask", None) == "local" else None
-
-
-def check_ensemble_args(args):
-    """Refuse what ``--ensemble`` cannot combine with, and bad ensemble values, before any
-    member starts (ValueError naming the flag and what is allowed)."""
-    from mps.ensemble import check_options
-    from mps.ensemble.member import COUNT_MAX, JITTER_MAX
-    k = args.ensemble
-    if isinstance(k, int) and not 1 <= k <= COUNT_MAX:
-        raise ValueError(f"--ensemble {k}: K must be a whole number in [1, {COUNT_MAX}]")
-    if args.seed is not None and args.seed < 0:
-        raise ValueError(f"--seed {args.seed}: the seed must be a whole number >= 0")
-    j = args.jitter
-    if not (j == j and abs(j) != float("inf") and 0 <= j <= JITTER_MAX):
-        raise ValueError(f"--jitter {j}: the jitter must be a finite number in "
-                         f"[0, {JITTER_MAX:g}] (units of l0)")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers {args.workers}: must be a whole number >= 1")
-    if args.workers is not None and getattr(args, "scheduler", None):
-        raise ValueError("--workers cannot be combined with --scheduler (the cluster "
-                         "has its own workers); allowed: --workers with the process pool "
-                         "or with --dask local")
-    if getattr(args, "surges", None) not in (None, 1):
-        raise ValueError(f"--ensemble cannot be combined with --surges {args.surges}: "
-                         f"ensembles are of a single surge (--surges 1)")
-    if getattr(args, "threads", 1) not in (1, None):
-        raise ValueError(f"--ensemble cannot be combined with --threads {args.threads}: "
-                         f"each member runs serially (--threads 1); use --workers")
-    check_options(k if k is not None else 1, args.seed, j, args.workers, scheduler_of(args))
-
-
 def _backend(args):
     b = getattr(args, "backend", "auto") or "auto"
     if b == "auto":
@@ -95,10 +62,12 @@ def _backend(args):
     return b
 
 
-def ensemble_summary(args, scene_kwargs, t_end, scene="weir_surge", params=None):
+def ensemble_summary(args, run):
     """The ``ensemble`` block of summary.json for ``--ensemble K`` (None without it): the
-    statistics of `mps.ensemble.ensemble_stats` plus each member's smoothed hydrographs
-    under ``records`` (for the band in hydrograph.png)."""
+    statistics of `mps.ensemble.ensemble_stats` of the ensemble of ``run`` (an
+    `mps.run.RunSpec`, the command's own run: its count, seed, jitter and backend set
+    here from the flags) plus each member's smoothed hydrographs under ``records`` (for
+    the band in hydrograph.png)."""
     if args.ensemble is None:
         return None
     check_ensemble_args(args)
@@ -106,11 +75,11 @@ def ensemble_summary(args, scene_kwargs, t_end, scene="weir_surge", params=None)
     from mps.ensemble import ensemble_stats, run_ensemble
     from mps.ensemble.interrupt import StopFlag, interruptible_member, not_started_record
     from mps.ensemble.member import member_specs, run_member
+    run = run.with_(count=args.ensemble, seed=args.seed, jitter=args.jitter,
+                    backend=_backend(args))
     stop = getattr(args, "stop_request", None)        # the command's signal handler
     if stop is not None and stop.signal is not None:  # stopped before the ensemble began
-        specs = member_specs(scene, scene_kwargs, count=args.ensemble, t_end=t_end,
-                             seed=args.seed, jitter=args.jitter, params=params)
-        recs = [not_started_record(s) for s in specs]
+        recs = [not_started_record(s) for s in member_specs(run)]
         return dict(ensemble_stats(recs, seed=args.seed, jitter=args.jitter), records=recs)
     local = scheduler_of(args) is None
     landed = []
@@ -126,10 +95,7 @@ def ensemble_summary(args, scene_kwargs, t_end, scene="weir_surge", params=None)
             if stop.signal is not None:           # it came just now
                 flag.set()
         try:
-            out = run_ensemble(scene, scene_kwargs, count=args.ensemble, t_end=t_end,
-                               seed=args.seed, jitter=args.jitter, params=params,
-                               workers=args.workers, scheduler=scheduler_of(args),
-                               backend=_backend(args),
+            out = run_ensemble(run, workers=args.workers, scheduler=scheduler_of(args),
                                fn=functools.partial(interruptible_member,
                                                     flag_path=flag.path)
                                if local else run_member,
@@ -155,15 +121,18 @@ def add_parser(subparsers):
                    help="with the pond, without, or both (default; gives the pond effect)")
     add_ensemble_flags(p, default_count=8)
     p.add_argument("--t-end", type=float, default=3.0, help="simulated time [s] (default 3)")
-    p.add_argument("--source", choices=["textbook", "mixed"], default=None,
-                   help="PPE source (default: textbook)")
+    from mps.schemes import SOURCES
+    p.add_argument("--source", choices=list(SOURCES), default=None,
+                   help="PPE source, from the scheme table mps/schemes/table.py "
+                        "(default: textbook)")
     p.add_argument("--dt", type=float, default=None,
                    help="(largest) time step [s] (default: the scene's; the full scene's is "
                         "the paper's 0.001 s at every l0)")
     p.add_argument("--adaptive-dt", action="store_true",
                    help="dt from the Courant limit, at most --dt (at l0 = 0.015 m the "
                         "fixed 0.001 s exceeded Courant 1 near t = 2.3-2.7 s)")
-    p.add_argument("--scene", choices=["weir_surge", "class_scene"], default="weir_surge",
+    from mps.sweep import SCENES
+    p.add_argument("--scene", choices=list(SCENES), default="weir_surge",
                    help="full weir scene (default, the paper's fixed dt) or the class scene")
     p.add_argument("--no-plot", dest="plot", action="store_false", help="no convergence.png")
     p.add_argument("--out", required=True, help="output folder (rerun it to resume)")
