@@ -19,7 +19,7 @@ it):
 Not written: ``tests/`` (the grader: its oracles, ``alternatives/`` -- correct solutions --,
 ``mutants/``, ``mistakes.py``), ``mps/course/solutions.py``, the other results, the
 dashboard (``app/``).  The teacher keeps the repository (the grader); the folder OUT goes to
-the students.  ``tests/test_release.py`` builds an edition, runs lessons in it with the
+the students.  ``tests/course/test_release.py`` builds an edition, runs lessons in it with the
 stubs, and searches it for the body of every solution function.
 """
 from __future__ import annotations

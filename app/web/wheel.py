@@ -11,7 +11,7 @@ Pyodide (``OUT/pyodide/``), so that the worker loads it from the page's own serv
 ``pyemscripten_2026_0_wasm32`` wheel (the ABI of Pyodide 314).  To move to the first
 stable release that ships one: run the ``pip download`` line of `pip_download_args` with
 the new version, put its version, file name and ``sha256sum`` into `NUMPY_WHEEL`, and run
-``tests/test_web_live_browser.py`` (the live run's peaks against CPython's numpy path).
+``tests/app/test_web_live_browser.py`` (the live run's peaks against CPython's numpy path).
 A Pyodide upgrade with a new ABI needs a wheel of that ABI: `check_wheel` refuses the old
 one and says so.
 """

@@ -32,7 +32,7 @@ from test_dashboard_browser import (Requests, engine_peaks_async, readout, slope
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 HUB_USERS = int(os.environ.get("MPS_HUB_TEST_USERS", "3"))
 #: hang guards, not speed limits (a user's server starts in 10-40 s, the dashboard's cell
 #: then runs; on the loaded 2-core machine 10 at once took minutes)  # hang guard

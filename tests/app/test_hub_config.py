@@ -1,5 +1,5 @@
 """app/hub: the JupyterHub config read as JupyterHub reads it, and `hub_command`'s checks
-(the hub itself in a browser is tests/test_hub_browser.py)."""
+(the hub itself in a browser is tests/app/test_hub_browser.py)."""
 from __future__ import annotations
 
 import runpy
@@ -11,7 +11,7 @@ from traitlets.config import Config
 
 from app.hub import CONFIG, hub_command
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def load(monkeypatch, tmp_path, **env):

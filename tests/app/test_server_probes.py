@@ -28,7 +28,7 @@ import pytest
 
 from helpers import free_port
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 HANG = 300             # hang guard of a server start on a loaded machine [s]
 
 

@@ -32,7 +32,7 @@ from test_web_browser import Recorder, wait_ready
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: the CI live run [s]: about 250 steps (10-30 s in the browser on 2 cores), inside the
 #: time the browser and CPython stay bitwise equal (results/web-live.json)
 T_LIVE = 0.5

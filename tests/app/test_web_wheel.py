@@ -17,7 +17,7 @@ import pytest
 
 from app.web import build, wheel
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

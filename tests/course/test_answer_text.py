@@ -11,7 +11,7 @@ import pytest
 
 from mps import answer as A
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _row(l0, mean, sd, lo, hi, effect, elo, ehi, k=4):

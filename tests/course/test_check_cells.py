@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 LESSONS = sorted((ROOT / "lessons").glob("[0-9][0-9]*_*.ipynb"))
 #: modules whose names carry the notebook's computation (the engine, the views, the course)
 ENGINE_MODULES = ("mps", "app", "lessons", "exercises", "ex0", "ex1")

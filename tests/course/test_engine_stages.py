@@ -19,7 +19,7 @@ import pytest
 
 from mps.course import engine_stages as E
 
-LOOPS = Path(__file__).resolve().parent / "grading" / "alternatives" / "plain_loops"
+LOOPS = Path(__file__).resolve().parents[1] / "grading" / "alternatives" / "plain_loops"
 L0 = 0.02
 RE, RE_LAP = 2.1 * L0, 3.1 * L0
 

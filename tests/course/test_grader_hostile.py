@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 GRADING = ROOT / "tests" / "grading"
 sys.path.insert(0, str(GRADING))
 import make_batch  # noqa: E402

@@ -8,7 +8,7 @@ import pytest
 
 from mps.course import rerun
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_differences_names_the_peaks_that_moved():
