@@ -353,8 +353,8 @@ def adopted_courant(results=None):
     """The recommended Courant number of Martin & Moyce, textbook scheme: the one the
     committed Courant sweep found (``courant.largest`` of results/bench.json: its
     ``largest_target``, else ``largest_accurate``), else `DEFAULT_COURANT`."""
-    from benchmarks.readme import RESULTS
-    path = Path(RESULTS if results is None else results) / "bench.json"
+    here = Path(__file__).resolve().parents[1] / "results"   # the repository's results/
+    path = Path(here if results is None else results) / "bench.json"
     try:
         largest = json.loads(path.read_text()).get("courant", {}).get("largest", [])
     except (OSError, ValueError):

@@ -408,7 +408,7 @@ def add_parser(subparsers):
 
 def _render_web_live(d: dict) -> str:  # the web page's live mode (app/web/livebench.py)
     from app.web.livebench import render
-    return render(d)
+    return render(d) + footer(d)
 
 
 register("web-live", _render_web_live)

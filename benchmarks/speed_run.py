@@ -87,9 +87,15 @@ def ensemble_run(spec):
     start included, as the dashboard's click sees it) and the members' peaks."""
     from mps.ensemble import execute
     from mps.ensemble.member import member_specs
-    specs = member_specs("class_scene", dict(pond=True, slope_deg=10.0, l0=spec["l0"]),
-                         count=spec["count"], t_end=spec["t_end"], seed=0,
-                         params=dict(spec.get("params") or {}), tag="pond")
+    kw, params = dict(pond=True, slope_deg=10.0, l0=spec["l0"]), dict(spec.get("params") or {})
+    try:                                    # the engine with the run spec (mps.run)
+        from mps.run import named_spec
+    except ImportError:                     # the frozen engine: members named by strings
+        specs = member_specs("class_scene", kw, count=spec["count"], t_end=spec["t_end"],
+                             seed=0, params=params, tag="pond")
+    else:
+        specs = member_specs(named_spec("class_scene", kw, params=params, t_end=spec["t_end"],
+                                        count=spec["count"], seed=0), tag="pond")
     load0 = os.getloadavg()[0]
     t = time.perf_counter()
     recs = execute(specs, workers=spec["workers"])

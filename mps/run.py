@@ -233,6 +233,23 @@ def weir_spec(**kw) -> RunSpec:
     return make_spec("weir", options, params, **own)
 
 
+#: the two weir scenes by the names the sweep's ``--scene`` and the records written before
+#: the run spec use (``scene`` + ``scene_kwargs`` + ``params``)
+NAMED = {"weir_surge": weir_spec, "class_scene": class_spec}
+
+
+def named_spec(scene: str, scene_kwargs=None, *, params=None, t_end=3.0, count=1, seed=0,
+               jitter=JITTER, backend="numba") -> RunSpec:
+    """The spec of ``scene(**scene_kwargs)`` with the `Params` overrides ``params`` applied to
+    the built scene, for a name of `NAMED`: how a sweep's ``--scene`` and a record written
+    before the run spec (a member's ``scene``, ``scene_kwargs``, ``params``) name a run."""
+    if scene not in NAMED:
+        raise ValueError(f"scene={scene!r} is not known; scene must be one of "
+                         f"{', '.join(NAMED)}")
+    return NAMED[scene](**dict(scene_kwargs or {}), changes=dict(params or {}), t_end=t_end,
+                        count=count, seed=seed, jitter=jitter, backend=backend)
+
+
 def build_scene(spec: RunSpec):
     """The scene of ``spec`` (`RunSpec.build`)."""
     return spec.build()

@@ -21,15 +21,15 @@ import sys
 import time
 
 from mps.ensemble import check_options, ensemble_stats, execute
-from mps.ensemble.member import JITTER, member_specs, run_member
+from mps.ensemble.member import JITTER, MemberSpec, member_specs, run_member
 from mps.ensemble.stats import pond_effect
 from mps.output.atomic import file_mode, write_atomic
-from mps.run import class_spec, weir_spec
+from mps.run import NAMED
 
 #: the sweep's scenes (``--scene``): each a function of flat keywords to an `mps.run.RunSpec`
 #: of the registry's weir (the full scene as ``python -m mps weir`` runs it, or the class
 #: scene's reduced resolution)
-SCENES = {"weir_surge": weir_spec, "class_scene": class_spec}
+SCENES = NAMED      # the --scene names (mps.run.NAMED)
 
 PONDS = {"both": (True, False), "on": (True,), "off": (False,)}
 L0_RANGE = (0.005, 0.2)
@@ -93,6 +93,17 @@ def write_json(path, obj):
                         suffix=".json")
 
 
+def same_member(saved, spec) -> bool:
+    """Whether the spec ``saved`` (a member file's, in the run-spec form or in the form
+    written before it: ``scene`` + ``scene_kwargs``) is the member ``spec``."""
+    if isinstance(saved, dict) and "scene_kwargs" in saved:
+        try:
+            saved = MemberSpec.from_legacy(saved, count=spec.run.count).to_dict()
+        except (KeyError, TypeError, ValueError):
+            return False
+    return saved == spec.to_dict()
+
+
 def load_done(out, specs):
     """{spec number: record} of the members already on disk.  A file holding another
     sweep's member (another seed, jitter, t_end, scene...) is refused: ValueError naming
@@ -107,7 +118,7 @@ def load_done(out, specs):
                 saved = json.load(fh)
         except (OSError, ValueError):
             continue                               # unreadable: compute it again
-        if saved.get("spec") != spec.to_dict():
+        if not same_member(saved.get("spec"), spec):
             raise ValueError(f"out={out!r} holds a member of another sweep ({path}: "
                              f"spec {saved.get('spec')} differs from {spec.to_dict()}); "
                              f"use another out folder or remove it")

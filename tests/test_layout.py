@@ -171,7 +171,7 @@ FLOORS = (
     # scenes as data and their registry
     ("mps.scenes",),
     # the one run spec, the one result format and its provenance
-    ("mps.run", "mps.output.result", "mps.output.provenance"),
+    ("mps.run", "mps.output.result", "mps.output.fields", "mps.output.provenance"),
     # the time loop and its probes
     ("mps.driver",),
     # analysis over runs: ensembles and their statistics, the references

@@ -34,7 +34,7 @@ import sys
 from pathlib import Path
 
 c = get_config()  # noqa: F821 - JupyterHub runs this file with get_config defined
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from app import setup_assets  # noqa: E402
 from app.dashboard import RUNS_ENV, WORKERS_ENV  # noqa: E402
 

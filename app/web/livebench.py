@@ -21,7 +21,7 @@ import os
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: the benchmark's scene: off the bundle's grid (so the worker runs it), the full 3 s
 SLOPE, POND, T_END = 12.5, True, 3.0
 NAME = "web-live"
@@ -109,8 +109,10 @@ def ensemble_range(slope=SLOPE, pond=POND, t_end=T_END, count=ENSEMBLE) -> dict:
     """min/max of each peak over an ensemble of ``count`` numba runs (run 0 the scene
     itself): how far a perturbation far above the last bit moves the peaks."""
     from mps.ensemble.member import JITTER, PEAK_KEYS, member_specs, run_member
-    recs = [run_member(s) for s in member_specs("class_scene", dict(slope_deg=slope, pond=pond),
-                                                count=count, t_end=t_end, jitter=JITTER)]
+    from mps.run import class_spec
+    recs = [run_member(s) for s in member_specs(class_spec(slope, pond, count=count,
+                                                           t_end=t_end, jitter=JITTER,
+                                                           backend="numba"))]
     ok = [r for r in recs if r["status"] == "ok"]
     out = {"count": count, "finished": len(ok), "jitter_l0": JITTER}
     for k in PEAK_KEYS:
@@ -170,7 +172,6 @@ def measure(folder, slope=SLOPE, pond=POND, t_end=T_END, chromium=None, args=(),
 
 def render(d: dict) -> str:
     """The README's ``<!-- report:web-live -->`` block."""
-    from benchmarks.readme import footer
     base = d["rows"][1]
     sc, br = d["scene"], d["browser"]
     out = [f"The class scene (slope {sc['slope_deg']:g}°, pond "
@@ -209,4 +210,4 @@ def render(d: dict) -> str:
                     f"{ens['jitter_l0']:g} l0, {ens['finished']} finished): their ratio runs "
                     f"from {lo:.3f} to {hi:.3f}; inside that range: "
                     f"{', '.join(inside) or 'none'}."]
-    return "\n".join(out) + "\n" + footer(d)
+    return "\n".join(out) + "\n"      # benchmarks.readme adds the provenance footer

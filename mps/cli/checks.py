@@ -120,7 +120,7 @@ def check_sweep(args, stream=None) -> dict:
     estimate.  Returns the scene keyword arguments of ``--source/--dt/--adaptive-dt``."""
     import sys
     from mps.cli import flags
-    from mps.cli.progress import RATES, _minutes
+    from mps.cli.progress import RATES, minutes
     from mps.sweep import PONDS, SCENES, check_l0s
     stream = sys.stderr if stream is None else stream
     check_ensemble_args(args)
@@ -158,7 +158,7 @@ def check_sweep(args, stream=None) -> dict:
     est = n * steps * members / RATES["numba"] / max(1, args.workers or os.cpu_count() or 1)
     stream.write(f"sweep: {members} members, the finest {n:,} particles x "
                  f"{'at least ' if scene.params.adaptive_dt else ''}{steps:,} steps; "
-                 f"estimated at up to about {_minutes(est)} on a quiet machine\n")
+                 f"estimated at up to about {minutes(est)} on a quiet machine\n")
     return kw
 
 

@@ -28,7 +28,7 @@ def _clock(seconds: float) -> str:
         f"{s // 60:02d}:{s % 60:02d}"
 
 
-def _minutes(seconds: float) -> str:
+def minutes(seconds: float) -> str:
     return f"{seconds / 60:.0f} minutes" if seconds < 7200 else f"{seconds / 3600:.1f} hours"
 
 
@@ -44,7 +44,7 @@ def describe(scene, t_end: float, steps: int, backend: str, stream=None) -> floa
           f"t_end = {t_end:g} s, {'at least ' if adaptive else ''}{steps:,} steps",
           file=stream)
     if est > LONG_RUN:
-        print(f"note: this run is estimated at about {_minutes(est)} ({n:,} particles x "
+        print(f"note: this run is estimated at about {minutes(est)} ({n:,} particles x "
               f"{'at least ' if adaptive else ''}{steps:,} steps at "
               f"{RATES[backend] / 1e6:g} million particle-steps/s on {backend}, a quiet "
               f"machine); Ctrl-C stops it at the end of a step and writes what it has",

@@ -19,7 +19,7 @@ import signal
 import sys
 
 from mps.cli import flags
-from mps.cli.progress import (LONG_RUN, _minutes, describe, progress_printer,
+from mps.cli.progress import (LONG_RUN, minutes, describe, progress_printer,
                               newline_if_tty)
 from mps.cli.write import base_summary, write_set
 
@@ -74,7 +74,7 @@ class StopRequest:
                     said.append(True)           # the estimate the start could not give
                     print(f"\nnote: at the pace of its first {step:,} adaptive steps this "
                           f"run needs about {steps:,.0f} steps, about "
-                          f"{_minutes(wall * self.t_end / t)}; Ctrl-C stops it at the end "
+                          f"{minutes(wall * self.t_end / t)}; Ctrl-C stops it at the end "
                           f"of a step and writes what it has", file=sys.stderr, flush=True)
             if progress is not None:
                 progress(t, t_end, step, wall)

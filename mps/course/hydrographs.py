@@ -32,12 +32,14 @@ DIGITS = 5
 def specs(conv: dict, l0s=L0S, members=MEMBERS, backend="numba") -> list:
     """The member specs: the sweep's pond members 0 .. members-1 at each l0."""
     from mps.ensemble.member import member_specs
+    from mps.run import named_spec
     out = []
     for l0 in l0s:
         kw = dict(conv.get("scene_kwargs") or {}, l0=float(l0), pond=True)
-        out += member_specs(conv["scene"], kw, count=members, t_end=conv["t_end"],
-                            seed=conv["seed"], jitter=conv["jitter"], backend=backend,
-                            tag=f"l0={l0:g}")
+        out += member_specs(named_spec(conv["scene"], kw, params=conv.get("params"),
+                                       t_end=conv["t_end"], count=members,
+                                       seed=conv["seed"], jitter=conv["jitter"],
+                                       backend=backend), tag=f"l0={l0:g}")
     return out
 
 
@@ -56,12 +58,13 @@ def run_hydrographs(spec) -> dict:
         result, status = e.result, "unstable"
     ex = result.extra
     secs = [float(s) for s in ex["q_sections"]]
-    rows = [secs.index(4.0), secs.index(6.02)]
+    inflow, weir = scene.info["sections"][:2]        # the scene's own inflow and weir sections
+    rows = [secs.index(inflow), secs.index(weir)]
 
     def series(key):
         return {tag: [round(float(v), DIGITS) for v in ex[key][s]]
                 for tag, s in zip(("in", "weir"), rows)}
-    return {"l0": float(spec.scene_kwargs["l0"]), "index": spec.index, "status": status,
+    return {"l0": float(scene.l0), "index": spec.index, "status": status,
             "peaks": {"count": peaks(ex, form="count"), "velocity": peaks(ex, form="velocity")},
             "t": [round(float(v), DIGITS) for v in ex["q_t"]], "window": float(ex["q_window"]),
             "raw": series("q_count"), "smooth": series("q_count_smooth"),

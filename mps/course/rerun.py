@@ -23,8 +23,10 @@ def rerun_member(scene: str, scene_kwargs: dict, *, index: int, seed: int, jitte
     overrides ``params``, e.g. a scheme's) run again to ``t_end`` [s]: its record
     (`mps.ensemble.member.run_member`) without the hydrograph."""
     from mps.ensemble.member import member_specs, run_member
-    spec = member_specs(scene, scene_kwargs, count=index + 1, t_end=t_end, seed=seed,
-                        jitter=jitter, params=params, backend=backend)[index]
+    from mps.run import named_spec
+    spec = member_specs(named_spec(scene, scene_kwargs, params=params, t_end=t_end,
+                                   count=index + 1, seed=seed, jitter=jitter,
+                                   backend=backend))[index]
     rec = run_member(spec)
     return {k: rec[k] for k in ("index", "seed", "jitter", "status", "wall_seconds", *PEAK_KEYS)}
 

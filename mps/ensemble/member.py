@@ -88,6 +88,17 @@ class MemberSpec:
         return cls(run=RunSpec.from_dict(d["run"]), index=int(d["index"]),
                    tag=d.get("tag", ""))
 
+    @classmethod
+    def from_legacy(cls, d, count=1) -> "MemberSpec":
+        """A member written before the run spec (``scene``, ``scene_kwargs``, ``t_end``,
+        ``index``, ``seed``, ``jitter``, ``params``, ``backend``, ``tag``), as member of an
+        ensemble of ``count`` (which does not change the member)."""
+        from mps.run import named_spec
+        run = named_spec(d["scene"], d.get("scene_kwargs"), params=d.get("params"),
+                         t_end=d["t_end"], count=count, seed=d.get("seed", 0),
+                         jitter=d.get("jitter", JITTER), backend=d.get("backend", "numba"))
+        return cls(run=run, index=int(d["index"]), tag=d.get("tag", ""))
+
     @property
     def key(self) -> str:
         """A label unique within one ensemble run: tag and index."""

@@ -51,7 +51,7 @@ def test_dashboard_other_runs_show_the_answer_file_s_class_row(result, spec):
 
 
 def _bundle(runs, answer_block):
-    infos, offset = [], 0
+    infos = []
     for info in runs:
         infos.append(dict(info, offset=0, length=0))
     return page.Bundle(page.pack({"version": page.FORMAT_VERSION, "scene": {}, "runs": infos,

@@ -20,7 +20,6 @@ import subprocess
 import sys
 import time
 
-import pytest
 
 ARGS = ["weir", "--l0", "0.04", "--x-end", "7", "--t-end", "0.4", "--backend", "numpy",
         "--quiet", "--ensemble", "3", "--workers", "1"]

@@ -12,7 +12,6 @@ by a refusal.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
