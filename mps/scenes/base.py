@@ -87,6 +87,33 @@ def cells(lo: float, hi: float, l0: float) -> np.ndarray:
     return lo + l0 * (np.arange(k) + 0.5)
 
 
+#: tolerance of the cell test, in units of l0: a centre within 1e-9 l0 of an edge counts as
+#: lying on it (float rounding of (i + 1/2) l0 must not move a cell across an edge)
+CELL_TOL = 1e-9
+
+
+def in_cell_region(c, lo, hi, l0):
+    """The one cell test of every scene region, solid or fluid: True where the lattice cell
+    of centre ``c`` belongs to the interval [lo, hi) along one axis.
+
+    A cell belongs to a region when its centre lies inside it, an edge through a centre
+    giving the cell to the region above the edge (half-open [lo, hi): two regions that
+    share an edge never both take, nor both leave, a cell).  So every edge of a region
+    as built lies within l0/2 of the edge asked for, at any l0, for water and walls alike.
+    """
+    eps = CELL_TOL * l0
+    return (c >= lo - eps) & (c < hi - eps)
+
+
+def lattice_centres(lo, hi, l0) -> np.ndarray:
+    """Centres (i + 1/2) l0 of the scene lattice (origin 0) whose cells belong to [lo, hi)
+    by `in_cell_region`."""
+    i0 = int(math.floor(lo / l0)) - 1
+    i1 = int(math.ceil(hi / l0)) + 1
+    c = (np.arange(i0, i1) + 0.5) * l0
+    return c[in_cell_region(c, lo, hi, l0)]
+
+
 def fill_rectangle(x0, x1, y0, y1, l0) -> np.ndarray:
     """Fluid particle centres filling the rectangle [x0, x1] x [y0, y1] on the lattice."""
     xs, ys = cells(x0, x1, l0), cells(y0, y1, l0)
@@ -130,8 +157,8 @@ def solid_particles(rects, l0, bbox, n_wall=2, n_dummy=2):
     ys = (np.arange(iy0, iy1) + 0.5) * l0
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     solid = np.zeros(gx.shape, dtype=bool)
-    for x0, x1, y0, y1 in rects:
-        solid |= (gx > x0) & (gx < x1) & (gy > y0) & (gy < y1)
+    for x0, x1, y0, y1 in rects:     # the same cell test as the water's (in_cell_region)
+        solid |= in_cell_region(gx, x0, x1, l0) & in_cell_region(gy, y0, y1, l0)
     inside = (gx > bx0) & (gx < bx1) & (gy > by0) & (gy < by1)
     reach = inside & ~solid             # open cells
     depth = np.zeros(gx.shape, dtype=np.int64)

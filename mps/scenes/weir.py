@@ -15,8 +15,12 @@ gravity is (g sin theta, -g cos theta).  Defaults are the paper's (Section 3):
   horizontal surface: depth weir_height - (weir_x - x) tan theta;
 - water past ``x_end`` (default: the channel end) leaves the computation.
 
-Every dimension is rounded to the particle lattice (cells of size l0 whose centre lies
-inside the region); ``scene.info`` records the effective dimensions.  The weir is built at
+Every region, water and solid alike, is cut from one particle lattice by one rule
+(`mps.scenes.base.in_cell_region`: a cell belongs to a region when its centre lies inside
+it), so the weir, the pond's surface and the block are the asked-for ones to within half a
+particle at every l0; ``scene.info`` records the effective dimensions (`geometry_report`).
+An l0 that leaves a feature (the weir's height, a part of the block) fewer than
+`MIN_CELLS` particles across is refused.  The weir is built at
 least 3 l0 thick: at l0 = 0.04 m a 0.1 m weir would be 2 particles thick, its crest
 particles see too few neighbours to hold a pressure, and fast water (16-20 degrees, no
 pond) was pushed into it; 3 particles hold.
@@ -29,7 +33,7 @@ import numpy as np
 
 from mps.params import Params, check_positive, check_range
 from mps.scenes.base import (assemble_scene, cells, estimate_count,
-                     check_particle_budget)
+                     check_particle_budget, lattice_centres)
 from mps.scenes.registry import SceneEntry, SceneOption
 
 #: Gauged sections of the paper's Figure 3 [m]: inflow (upstream of the pond), weir crest
@@ -55,6 +59,10 @@ PAPER_BLOCK = ((0.5, 0.4), (1.5, 0.2))
 #: same step rule and against the full scene at the paper's fixed 0.001 s
 #: (tests/test_weir.py).
 PAPER_L0, PAPER_DT = 0.02, 0.001
+#: the fewest particles across the weir's height or a part of the block: with one, the
+#: feature is a single row whose height the lattice can miss by half of it (a 0.2 m weir at
+#: l0 = 0.15 m would be 0.15 m high); two keep it within a quarter
+MIN_CELLS = 2
 
 
 def class_dt(l0: float) -> float:
@@ -75,13 +83,15 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
                weir_thickness: float = 0.1, end_wall_height: float = 0.6,
                block=((0.5, 0.4), (1.5, 0.2)), x_end: float | None = None,
                sections=SECTIONS, dt: float = PAPER_DT, surges=(), slit_height: float = 0.0,
-               **params):
+               pond_level: float | None = None, **params):
     """Build the weir scene (see the module docstring).  Extra keywords go to `Params`.
 
     ``block`` is a list of (length, height) parts laid one after another from x = 0
     (empty: no surge, e.g. a still pond).  ``surges`` is a list of (t_release, block):
     more blocks released at the upstream end during the run, each once its space is free
-    of water (a surge train, see `surge_train`).  ``slit_height`` > 0 opens the weir at
+    of water (a surge train, see `surge_train`).  ``pond_level`` is the pond's horizontal
+    surface above the bed at the weir's face [m] (default: the crest, the paper's full pond;
+    lower values, e.g. one l0 below, for the sensitivity study).  ``slit_height`` > 0 opens the weir at
     bed level up to that height (a slit check dam, so a pond drains between surges).
     ``dt`` defaults to the paper's 0.001 s.  Raises ``ValueError`` naming the parameter
     for impossible inputs (slope outside [0, 45] degrees, a weir past the channel end, a
@@ -138,6 +148,10 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
         if a < l0 or b < l0:
             raise ValueError(f"l0={l0:g} m is larger than a part of the block ({a:g} m x "
                              f"{b:g} m); l0 must be at most {min(a, b):g} m")
+    if pond_level is None:
+        pond_level = weir_height
+    pond_level = check_range("pond_level", pond_level, 0.0, weir_height)
+    _check_resolved(l0, weir_height - slit_height if weir_height > 0 else None, block)
 
     p = Params(l0=l0, dt=dt, **params)
     if p.source == "mixed" and not p.adaptive_dt and block and l0 <= MIXED_FIXED_DT_L0:
@@ -166,18 +180,10 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
     fluid = [(block_pos, BLOCK)]
     pond_info = {}
     if pond and has_weir:
-        xs = cells(0.0, weir_x, l0)
-        reach = weir_height / math.tan(theta) if theta > 0 else weir_x
-        xs = xs[xs > max(weir_x - reach, block_len)]
-        pts = []
-        for x in xs:
-            depth = weir_height - (weir_x - x) * math.tan(theta)
-            ys = cells(0.0, weir_height, l0)
-            ys = ys[ys < depth]
-            pts.extend((x, y) for y in ys)
-        pond_pos = np.array(pts, dtype=float).reshape(-1, 2)
+        pond_pos, reach = _pond_particles(l0, theta, weir_x, pond_level, block_pos)
         fluid.append((pond_pos, POND))
-        pond_info = dict(pond_start_x=float(weir_x - reach), pond_particles=len(pond_pos))
+        pond_info = dict(pond_start_x=float(weir_x - reach), pond_particles=len(pond_pos),
+                         pond_level=float(pond_level))
 
     later = []
     for k, item in enumerate(surges or ()):
@@ -197,7 +203,9 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
 
     gravity_dir = (math.sin(theta), -math.cos(theta))
     domain = (-t, x_end, -t, top + 1.0)
-    eff_h = len(cells(0.0, weir_height, l0)) * l0 if has_weir else 0.0
+    eff_h = (len(lattice_centres(slit_height, weir_height, l0)) * l0 +
+             (lattice_centres(0.0, slit_height, l0).size * l0 if slit_height > 0 else 0.0)
+             if has_weir else 0.0)
     info = dict(slope_deg=slope, length=length, x_end=x_end, weir_x=weir_x,
                 weir_height=weir_height, weir_thickness=weir_thickness_built,
                 weir_thickness_requested=weir_thickness,
@@ -205,6 +213,10 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
                 block=[list(b) for b in block], block_particles=len(block_pos), pond=bool(pond),
                 sections=list(sections), wall_face_x=0.0, slit_height=slit_height,
                 **pond_info)
+    info["geometry"] = geometry_report(l0, theta, weir_x if has_weir else None, weir_height,
+                                       eff_h, block, block_pos,
+                                       pond_pos if (pond and has_weir) else None,
+                                       pond_level)
     if pond_info == {} and has_weir:
         reach = weir_height / math.tan(theta) if theta > 0 else weir_x
         info["pond_region"] = [max(weir_x - reach, 0.0), weir_x]
@@ -216,15 +228,95 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
                           later_blocks=later)
 
 
+def _check_resolved(l0, weir_h, block):
+    """Refuse an l0 that leaves the weir's height or a part of the block fewer than
+    `MIN_CELLS` particles across (ValueError naming l0 and the smallest such feature)."""
+    feats = [] if weir_h is None else [("the weir's height", weir_h)]
+    for k, (a, b) in enumerate(block or ()):
+        feats += [(f"block part {k + 1}'s length", a), (f"block part {k + 1}'s height", b)]
+    worst = None
+    for name, size in feats:
+        n = len(lattice_centres(0.0, size, l0))
+        if n < MIN_CELLS and (worst is None or size < worst[1]):
+            worst = (name, size, n)
+    if worst:
+        name, size, n = worst
+        raise ValueError(f"l0={l0:g} m does not resolve {name} ({size:g} m: {n} particle"
+                         f"{'s' if n != 1 else ''} across, at least {MIN_CELLS} needed); "
+                         f"l0 must be below {size / (MIN_CELLS - 0.5):g} m")
+
+
+def _pond_particles(l0, theta, weir_x, level, block_pos):
+    """The pond: the lattice cells (the same centre test as every region) below the
+    horizontal surface ``level`` m above the bed at the weir's face, upstream of the weir
+    and downstream of the block.  Returns (positions, reach [m] of the pond from the
+    weir)."""
+    tan = math.tan(theta)
+    reach = level / tan if tan > 0 else weir_x
+    x_from = max(weir_x - reach, float(block_pos[:, 0].max()) + 0.5 * l0
+                 if len(block_pos) else 0.0, 0.0)
+    xs = lattice_centres(x_from, weir_x, l0)
+    pts = []
+    for x in xs:
+        depth = min(level - (weir_x - x) * tan, level)
+        ys = lattice_centres(0.0, depth, l0) if depth > 0 else ()
+        pts.extend((x, y) for y in ys)
+    return np.array(pts, dtype=float).reshape(-1, 2), reach
+
+
+def geometry_report(l0, theta, weir_x, weir_height, eff_h, block, block_pos, pond_pos,
+                    level) -> dict:
+    """The scene as built beside the scene asked for: the weir's effective height, the
+    block's and the pond's water areas per unit width (particles x l0^2) against the exact
+    ones, and the pond's surface: its level at the weir and the largest gap between a
+    column's top (highest particle + l0/2) and the exact surface over that column's centre.
+    Every length is in metres, areas in m^2 (per metre of width)."""
+    out = dict(l0=l0, weir_height=weir_height, weir_height_effective=eff_h,
+               block_area=float(sum(a * b for a, b in block)),
+               block_area_built=float(len(block_pos) * l0 * l0))
+    if len(block_pos):
+        # the block as built: runs of columns of equal height, in order along x
+        ix = np.round(block_pos[:, 0] / l0 - 0.5).astype(int)
+        tops = {}
+        for i, y in zip(ix, block_pos[:, 1]):
+            tops[i] = max(tops.get(i, 0.0), y + 0.5 * l0)
+        cols = np.array(sorted(tops))
+        heights = np.array([tops[i] for i in cols])
+        runs, start = [], 0
+        for k in range(1, len(cols) + 1):
+            if k == len(cols) or not np.isclose(heights[k], heights[start]):
+                runs.append(dict(x_from=float(cols[start] * l0),
+                                 x_to=float((cols[k - 1] + 1) * l0),
+                                 height=float(heights[start])))
+                start = k
+        out["block_parts_built"] = runs
+    if pond_pos is not None and weir_x is not None:
+        tan = math.tan(theta)
+        exact = 0.5 * level * level / tan if tan > 0 else level * weir_x
+        out.update(pond_level=level, pond_area=float(exact),
+                   pond_area_built=float(len(pond_pos) * l0 * l0))
+        if len(pond_pos):
+            ix = np.round(pond_pos[:, 0] / l0 - 0.5).astype(int)
+            top = {}
+            for i, y in zip(ix, pond_pos[:, 1]):
+                top[i] = max(top.get(i, 0.0), y + 0.5 * l0)
+            cx = (np.array(sorted(top)) + 0.5) * l0
+            tops = np.array([top[i] for i in sorted(top)])
+            surf = np.minimum(level - (weir_x - cx) * tan, level)
+            out.update(pond_level_effective=float(tops[-1]),
+                       pond_surface_max_gap=float(np.max(np.abs(tops - surf))),
+                       pond_x_from=float(cx[0] - 0.5 * l0))
+    return out
+
+
 def _block_particles(block, l0):
-    """The L-shaped block: parts side by side from x = 0, on the scene's one lattice (cell
-    centres (i + 1/2) l0; a cell belongs to the part its centre falls in)."""
+    """The L-shaped block: parts side by side from x = 0, on the scene's one lattice by the
+    one cell test (`mps.scenes.base.in_cell_region`: a cell belongs to the part its centre
+    falls in)."""
     parts, x0 = [], 0.0
     for a, b in block:
-        xs = (np.arange(int(math.floor(x0 / l0 + 1e-9)), int(math.floor((x0 + a) / l0 - 1e-9) + 1))
-              + 0.5) * l0
-        xs = xs[(xs >= x0 - 1e-9 * l0) & (xs < x0 + a - 1e-9 * l0)]
-        ys = cells(0.0, b, l0)
+        xs = lattice_centres(x0, x0 + a, l0)
+        ys = lattice_centres(0.0, b, l0)
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
         parts.append(np.column_stack([gx.ravel(), gy.ravel()]))
         x0 += a
