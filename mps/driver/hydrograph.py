@@ -5,11 +5,19 @@ Two measures, both per window of 0.02 s (the paper's):
 - **count form** (exact volume flux): the net number of fluid particles whose centre
   crossed X downstream during the window, times l0^2 (a particle's volume per unit
   width), over the window length;
-- **velocity form** (the paper's): sum of u_x l0 over the fluid particles within a slab of
+- **velocity form** (slab form): sum of u_x l0 over the fluid particles within a slab of
   width l0 centred on X, averaged over the window (time-weighted by dt).
 
 The raw count is quantised (one particle = l0^2/0.02 s), so peaks are read from a centred
-moving average over 0.1 s; raw and smoothed series are both kept.
+moving average over 0.1 s; raw and smoothed series are both kept.  `FORMS` names the three
+readings of a peak every ensemble block reports (`form_peaks`): "smoothed" (the default),
+"raw 0.02 s" count and "raw 0.02 s" velocity.  None of them is called the paper's: the
+paper's sentence (the discharge "for each interval of 0.02 s from the particles that
+crossed the section in that interval, from their x-velocity and the particle size") names
+the 0.02 s interval, the crossing particles, u_x and l0, but no formula; a sum of u_x l0
+over the particles that crossed is not a discharge (it grows with u_x^2) unless each is
+weighted by its transit time l0 / u_x, which gives back the count form; the slab form is
+the velocity reading that is one.
 """
 from __future__ import annotations
 
@@ -106,6 +114,47 @@ def moving_average(a, k: int):
     left = np.clip(idx - lo, 0, n)
     right = np.clip(idx + hi + 1, 0, n)
     return (c[:, right] - c[:, left]) / (right - left)
+
+
+#: the hydrograph forms a peak is read from: key -> (series key of `hydrograph_arrays`,
+#: label, why).  "smoothed" is the default.
+FORMS = {
+    "smoothed": ("q_count_smooth", "smoothed (0.1 s moving average of the 0.02 s count)",
+                 "the default: the raw 0.02 s count is quantised (one particle = l0^2 / "
+                 "0.02 s) and its weir series is about twice as noisy as the inflow's, so a "
+                 "raw peak is one lucky bin; the 0.1 s average reads the hydrograph's peak"),
+    "raw_count": ("q_count", "raw 0.02 s count",
+                  "net crossings of the section per 0.02 s interval x l0^2 / 0.02 s"),
+    "raw_velocity": ("q_velocity", "raw 0.02 s velocity (slab form)",
+                     "sum of u_x l0 over the particles within l0/2 of the section, "
+                     "time-averaged over each 0.02 s interval"),
+}
+DEFAULT_FORM = "smoothed"
+
+
+def form_peaks(extra, inflow=4.0, outflow=6.02) -> dict:
+    """The peaks (`peaks`' keys) under every form of `FORMS`: {form: {peak_q_in,
+    t_peak_in, peak_q_weir, t_peak_weir, peak_ratio}}."""
+    out = {}
+    for form, (key, _, _) in FORMS.items():
+        out[form] = _peaks_of(extra, np.asarray(extra[key]), inflow, outflow)
+    return out
+
+
+def _peaks_of(extra, q, inflow, outflow):
+    secs = np.asarray(extra["q_sections"])
+    row = {}
+    for tag, X in (("in", inflow), ("weir", outflow)):
+        s = int(np.argmin(np.abs(secs - X)))
+        if abs(secs[s] - X) > 1e-9:
+            raise ValueError(f"no hydrograph section at x = {X} m; sections are "
+                             f"{secs.tolist()}")
+        k = int(np.argmax(q[s]))
+        row[f"peak_q_{tag}"] = float(q[s, k])
+        row[f"t_peak_{tag}"] = float(extra["q_t"][k])
+    row["peak_ratio"] = (row["peak_q_weir"] / row["peak_q_in"]
+                         if row["peak_q_in"] > 0 else None)
+    return row
 
 
 def peaks(extra, inflow=4.0, outflow=6.02, form="count"):

@@ -23,6 +23,10 @@ from mps.physics.kinds import FLUID, GHOST, KIND_NAMES
 from mps.physics.step import State, Constants, NumpyBackend
 
 BACKENDS = ("auto", "numpy", "numba")
+#: with the adaptive step, a step whose Courant number passes courant_stop is taken again
+#: from the same state, shorter (a splash particle the pressure accelerates within the
+#: step: the bound |u| + g dt from the step's start cannot see it), at most this many times
+COURANT_RETRIES = 8
 
 
 def numba_available() -> bool:
@@ -224,7 +228,7 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
                     wall_seconds=wall, compile_seconds=compile_seconds,
                     particle_steps_per_second=particle_steps / wall if wall > 0 else 0.0,
                     status=status, message=message, warnings=warn_list,
-                    releases=released,
+                    releases=released, courant_retries=retried[0],
                     group_names={str(k): v for k, v in scene.group_names.items()},
                     gravity_dir=list(scene.gravity_dir), domain=list(scene.domain))
         meta.update(getattr(stepper, "meta", None) or {})
@@ -244,6 +248,7 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
 
     pending = [dict(r) for r in scene.info.get("releases", ())]
     released = []
+    retried = [0]                   # steps taken again under the adaptive step's stop
 
     t, k = 0.0, 0
     bad = _first_bad(state)
@@ -287,11 +292,19 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
         if active is None:
             active = int(np.count_nonzero(state.kind != GHOST))
         previous = state
-        try:
-            state, info = stepper.step(state, dt)
-        except PressureSolveError as e:
-            state = previous
-            fail("pressure-solve", str(e), t + dt, k + 1)
+        tries = 0
+        while True:
+            try:
+                state, info = stepper.step(previous, dt)
+            except PressureSolveError as e:
+                state = previous
+                fail("pressure-solve", str(e), t + dt, k + 1)
+            if not (params.adaptive_dt and info.courant > params.courant_stop
+                    and tries < COURANT_RETRIES):
+                break
+            tries += 1                   # again from `previous`, shorter: see COURANT_RETRIES
+            dt *= min(0.5, params.courant / info.courant)
+        retried[0] += tries
         k += 1
         t = k * params.dt if not params.adaptive_dt else t + dt
         particle_steps += active
@@ -314,9 +327,14 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
         if info.courant > params.courant_stop:
             fluid = state.kind == FLUID
             speed = np.where(fluid, np.hypot(state.vel[:, 0], state.vel[:, 1]), -1.0)
+            rule = (f"adaptive step (courant={params.courant:g}, at most dt={params.dt:g} s; "
+                    f"this step retried {tries} times down to dt={dt:g} s)"
+                    if params.adaptive_dt else f"fixed step dt={dt:g} s")
+            fix = ("use a smaller dt or a smaller courant" if params.adaptive_dt else
+                   "use a smaller dt or adaptive_dt=True")
             fail("courant", f"Courant number {info.courant:.3g} exceeds courant_stop="
-                 f"{params.courant_stop:g} (dt={dt:g} s, l0={l0:g} m): use a smaller dt or "
-                 f"adaptive_dt=True", t, k, int(np.argmax(speed)))
+                 f"{params.courant_stop:g} under the {rule}, l0={l0:g} m: {fix}", t, k,
+                 int(np.argmax(speed)))
         if wall_hit is not None:
             fail("through-wall", "a fluid particle went through a wall", t, k, wall_hit)
         if info.n_fluid_inner == 0 and np.any(state.kind == FLUID) and not thin_warned:

@@ -24,6 +24,7 @@ import os
 from mps.ensemble.member import (JITTER, MemberSpec, check_count, check_jitter, check_seed,
                                  check_workers, member_specs, run_member)
 from mps.ensemble.stats import INTERVAL_NOTE, pond_effect, summarise
+from mps.ensemble.forms import form_stats
 
 __all__ = ["run_ensemble", "run_pair", "execute", "ensemble_stats", "MemberSpec",
            "member_specs", "run_member", "check_options"]
@@ -76,6 +77,7 @@ def ensemble_stats(members, *, seed, jitter) -> dict:
                        for m in members if m.get("status") != "ok"],
                interval=INTERVAL_NOTE)
     out.update(summarise(members))
+    out.update(form_stats(members))
     out["members"] = [{k: m.get(k) for k in keep} for m in members]
     return out
 

@@ -216,6 +216,42 @@ def digest(result) -> str:
     return h.hexdigest()
 
 
+#: a member that stopped keeps its peaks (``after_both_peaks``) when both smoothed peaks
+#: came at least this long before the stop [s] and both sections' smoothed discharge had
+#: fallen below half its peak by the last full window
+AFTER_PEAKS_MARGIN = 0.3
+
+
+def form_record(extra, status, t_reached) -> dict:
+    """What a member keeps of its hydrograph beyond the default peaks: ``forms``, the peaks
+    under every form of `mps.driver.hydrograph.FORMS` (up to the stop for a member that
+    stopped), ``raw``, the raw 0.02 s series at every section (crossing counts and the
+    slab velocity form, enough to read any form at any section again), and for a stopped
+    member ``after_both_peaks`` (see `AFTER_PEAKS_MARGIN`)."""
+    from mps.driver.hydrograph import form_peaks
+    out = dict(raw=dict(window=float(np.asarray(extra["q_window"])),
+                        sections=[float(v) for v in extra["q_sections"]],
+                        crossings=np.asarray(extra["q_crossings"]).astype(int).tolist(),
+                        velocity=[[float(v) for v in row] for row in extra["q_velocity"]]))
+    try:
+        out["forms"] = form_peaks(extra)
+    except ValueError:                  # a scene without the 4.0 m and 6.02 m sections
+        return out
+    if status != "ok":
+        sm = out["forms"]["smoothed"]
+        t = np.asarray(extra["q_t"])
+        last = int(np.searchsorted(t, t_reached, side="right")) - 2   # last full window
+        q = np.asarray(extra["q_count_smooth"])
+        secs = np.asarray(extra["q_sections"])
+        fell = last >= 0 and all(
+            q[int(np.argmin(np.abs(secs - X))), last] < 0.5 * sm[f"peak_q_{tag}"]
+            for tag, X in (("in", 4.0), ("weir", 6.02)))
+        out["after_both_peaks"] = bool(
+            fell and sm["peak_q_in"] > 0 and sm["peak_q_weir"] > 0 and
+            t_reached >= max(sm["t_peak_in"], sm["t_peak_weir"]) + AFTER_PEAKS_MARGIN)
+    return out
+
+
 def run_member(spec: MemberSpec, *, progress=None, cancel=None,
                keep_result: bool = False) -> dict:
     """Run one member and return its record: the spec's index, seed and jitter, status
@@ -243,6 +279,7 @@ def run_member(spec: MemberSpec, *, progress=None, cancel=None,
     else:
         rec.update({k: None for k in PEAK_KEYS})
     ex = result.extra
+    rec.update(form_record(ex, status, result.meta["t_reached"]))
     secs = [float(s) for s in ex["q_sections"]]
     rec["hydrograph"] = dict(t=[float(v) for v in ex["q_t"]], sections=secs,
                              q=[[float(v) for v in row] for row in ex["q_count_smooth"]])
