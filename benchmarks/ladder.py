@@ -25,6 +25,10 @@ SEED = 0
 #: every member's scene options: the full scene with the adaptive step (at most the
 #: paper's 1 ms), the sensitivity sections
 SCENE_KWARGS = dict(adaptive_dt=True, sections=SECTIONS)
+#: the pond-level sensitivity: at l0 = 0.02 m, K = 4, the pond filled one l0 below the
+#: crest (the crest itself is the ladder's own 0.02 m pond row); its members go to
+#: OUT-pond-level (their tags would collide with the ladder's)
+POND_LEVEL_L0, POND_LEVEL_K = 0.02, 4
 
 
 def rungs(only=None):
@@ -38,11 +42,21 @@ def rungs(only=None):
     return out
 
 
-def run(out, only=None, workers=None):
+def pond_level_out(out) -> str:
+    return f"{out.rstrip('/')}-pond-level"
+
+
+def run(out, only=None, workers=None, pond_level=True):
+    """Every rung (or those in ``only``) coarsest first; after the 0.02 m rung the
+    pond-level members (`POND_LEVEL_L0`)."""
     from mps.sweep import sweep
     for l0, count in rungs(only):
         sweep([l0], "both", count, out, seed=SEED, t_end=T_END, workers=workers,
               scene_kwargs=dict(SCENE_KWARGS), plot=False)
+        if pond_level and abs(l0 - POND_LEVEL_L0) < 1e-12:
+            sweep([l0], "on", POND_LEVEL_K, pond_level_out(out), seed=SEED, t_end=T_END,
+                  workers=workers, plot=False,
+                  scene_kwargs=dict(SCENE_KWARGS, pond_level=0.2 - POND_LEVEL_L0))
 
 
 def main(argv=None):
