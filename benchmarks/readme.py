@@ -207,9 +207,22 @@ def render_schemes(d: dict) -> str:
             + table_markdown(d) + footer(d))
 
 
+def render_answer(d: dict) -> str:
+    """What the engine says about the paper's +25% (`mps.answer_file.render`)."""
+    from mps.answer_file import render
+    return render(d)
+
+
+def render_sensitivity(d: dict) -> str:
+    """The ratio against the gauged sections and the pond level (results/sensitivity.json)."""
+    from mps.answer_file import render_sensitivity as r
+    return r(d)
+
+
 RENDERERS = {"validation": render_validation, "bench": render_bench,
              "surge-train": render_surge_train, "convergence": render_convergence,
-             "schemes": render_schemes}
+             "schemes": render_schemes, "answer": render_answer,
+             "sensitivity": render_sensitivity}
 
 
 def register(name, fn):

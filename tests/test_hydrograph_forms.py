@@ -109,3 +109,17 @@ def test_form_peaks_reads_each_form_and_labels_none_the_papers(path):
     assert "raw 0.02 s" in FORMS["raw_velocity"][1]
     # the default's reason is given
     assert "noisy" in FORMS["smoothed"][2]
+
+
+def test_the_summary_block_names_every_form_with_its_label_and_reason(path):
+    from mps.driver.hydrograph import forms_block
+    ex = gauge_run(depths())
+    assert forms_block(ex) == {}                  # no 4.0 / 6.02 m sections: no block
+    ex2 = dict(ex, q_sections=np.array([4.0, 6.02]),
+               **{k: np.vstack([ex[k], ex[k]]) for k in
+                  ("q_count", "q_velocity", "q_count_smooth")})
+    b = forms_block(ex2)
+    assert b["form"] == "smoothed"
+    for f, (_, label, why) in FORMS.items():
+        assert b["forms"][f]["label"] == label and b["forms"][f]["why"] == why
+        assert b["forms"][f]["peak_ratio"] == pytest.approx(1.0, abs=1e-12)

@@ -48,7 +48,7 @@ def ensemble_block(result, scene, args):
 
 
 def summary(result, scene, args):
-    from mps.driver.hydrograph import peaks, surge_peaks
+    from mps.driver.hydrograph import forms_block, peaks, surge_peaks
     s = {"info": result.meta["info"]}
     if getattr(args, "ensemble", None) is not None:
         s["ensemble"] = ensemble_block(result, scene, args)
@@ -57,6 +57,7 @@ def summary(result, scene, args):
         s.update(pk["smooth"])
         s["raw"] = pk["raw"]
         s["velocity_form"] = peaks(result.extra, form="velocity")["smooth"]
+        s.update(forms_block(result.extra))     # every form, labelled (issue 28)
         s["volume_crossed_m2"] = {str(x): float(c.sum() * scene.l0 ** 2) for x, c in
                                   zip(result.extra["q_sections"],
                                       result.extra["q_crossings"])}

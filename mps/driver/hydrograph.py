@@ -141,6 +141,19 @@ def form_peaks(extra, inflow=4.0, outflow=6.02) -> dict:
     return out
 
 
+def forms_block(extra, inflow=4.0, outflow=6.02) -> dict:
+    """The summary's fields of every form: {"form": the default, "forms": {form: {label,
+    why, peak_q_in, t_peak_in, peak_q_weir, t_peak_weir, peak_ratio}}} ({} for a run
+    without the two sections)."""
+    try:
+        pk = form_peaks(extra, inflow, outflow)
+    except ValueError:
+        return {}
+    return dict(form=DEFAULT_FORM,
+                forms={f: dict(label=FORMS[f][1], why=FORMS[f][2], **row)
+                       for f, row in pk.items()})
+
+
 def _peaks_of(extra, q, inflow, outflow):
     secs = np.asarray(extra["q_sections"])
     row = {}
