@@ -331,13 +331,32 @@ def sensitivity(members, pond_level_members=(), l0=SENSITIVITY_L0) -> dict:
 
     rows = [row("inflow section [m]", x, recs, x, 6.02) for x in INFLOW_SECTIONS]
     rows += [row("crest section [m]", x, recs, 4.0, x) for x in CREST_SECTIONS]
-    rows += [row("pond level [m above the bed at the weir]", 0.2, recs, 4.0, 6.02),
-             row("pond level [m above the bed at the weir]", round(0.2 - l0, 12), low, 4.0,
-                 6.02)]
-    return dict(l0=l0, form="smoothed", level=LEVEL, rows=rows,
-                note="every row but the last is read from the same members (the ladder's "
-                     "own, each gauging all six sections); the last from members with the "
-                     "pond filled one l0 below the crest")
+    rows.append(row("pond level [m above the bed at the weir]", 0.2, recs, 4.0, 6.02))
+    note = ("every row is read from the same members (the ladder's own, each gauging all "
+            "six sections)")
+    if abs(l0 - SENSITIVITY_L0) < 1e-12:
+        rows.append(row("pond level [m above the bed at the weir]", round(0.2 - l0, 12),
+                        low, 4.0, 6.02))
+        note = ("every row but the last is read from the same members (the ladder's own, "
+                "each gauging all six sections); the last from members with the pond "
+                "filled one l0 below the crest")
+    else:
+        note += f"; an interim table until the {SENSITIVITY_L0:g} m members land"
+    return dict(l0=l0, form="smoothed", level=LEVEL, rows=rows, note=note)
+
+
+def sensitivity_tables(members, pond_level_members=()) -> list:
+    """`sensitivity` at the study's l0 (0.02 m, first) and, until its members land, at
+    every coarser l0 of the ladder with at least 4 finished pond members (the same
+    reading, for the trend; the pond-level row is measured at 0.02 m only)."""
+    l0s = sorted({float(s["scene_kwargs"]["l0"]) for s, r, _ in members
+                  if s["scene_kwargs"]["pond"] and _ok(r)}, reverse=True)
+    count = {l0: sum(1 for s, r, _ in members if abs(s["scene_kwargs"]["l0"] - l0) < 1e-12
+                     and s["scene_kwargs"]["pond"] and _ok(r)) for l0 in l0s}
+    out = [sensitivity(members, pond_level_members, SENSITIVITY_L0)]
+    out += [sensitivity(members, (), l0) for l0 in l0s
+            if count[l0] >= 4 and abs(l0 - SENSITIVITY_L0) > 1e-12]
+    return out
 
 
 # ----------------------------------------------------------------------------------------
@@ -373,8 +392,8 @@ def build(ladder=LADDER, results=RESULTS, *, seed=0) -> tuple:
                 samples.setdefault(float(s["scene_kwargs"]["l0"]), []).append(
                     _form_ratio(r, "smoothed"))
         prob = single_run_probability(members)
-        sens = sensitivity(members, low)
-        sens.update(source=source, created_utc=created)
+        sens = dict(tables=sensitivity_tables(members, low), source=source,
+                    created_utc=created)
     else:
         table = json.loads((Path(results) / "convergence.json").read_text(encoding="utf-8"))
         rows = rows_from_convergence(table)
@@ -474,7 +493,12 @@ def render(a: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def render_sensitivity(s: dict) -> str:
+def render_sensitivity(d: dict) -> str:
+    """Every table of results/sensitivity.json (`sensitivity_tables`)."""
+    return "\n".join(render_sensitivity_table(s) for s in d["tables"])
+
+
+def render_sensitivity_table(s: dict) -> str:
     out = [f"Sensitivity of the ratio (smoothed form, with the pond) at l0 = {s['l0']:g} m: "
            f"mean ± sd [90% confidence interval of the mean] over K members; {s['note']}.", "",
            "| varied | value | inflow x [m] | crest x [m] | K | ratio |", "|---|---|---|---|---|---|"]

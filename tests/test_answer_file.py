@@ -99,3 +99,16 @@ def test_the_answer_file_is_what_the_committed_records_give():
     b, _ = A.build()
     a.pop("created_utc"), b.pop("created_utc")
     assert json.loads(json.dumps(b)) == a
+
+
+def test_a_section_ratio_from_the_raw_crossings_is_the_members_own_smoothed_ratio():
+    """The sensitivity table reads each member's stored raw 0.02 s crossings again: at the
+    paper's sections it must give back the ratio the run itself computed."""
+    members = A.load_members(A.LADDER / "members")
+    assert members, "results/ladder/members holds the ladder's records"
+    for spec, rec, _ in members[:6]:
+        l0 = spec["scene_kwargs"]["l0"]
+        assert A.section_ratio(rec, l0, 4.0, 6.02) == pytest.approx(
+            rec["forms"]["smoothed"]["peak_ratio"], abs=1e-12)
+        assert A.section_ratio(rec, l0, 4.0, 6.02, form="raw_count") == pytest.approx(
+            rec["forms"]["raw_count"]["peak_ratio"], abs=1e-12)
