@@ -74,3 +74,20 @@ def test_a_stopped_member_keeps_its_peaks_when_both_came_before_the_stop():
                                                                       rel=1e-12)
     early = form_record(ex, "unstable", 1.7)         # the weir's peak barely past: no
     assert early["after_both_peaks"] is False
+
+
+def test_an_ensemble_block_lists_a_stopped_members_kept_peaks():
+    from mps.ensemble import ensemble_stats
+    forms = {f: dict(peak_ratio=1.1, peak_q_in=0.4, peak_q_weir=0.44)
+             for f in ("smoothed", "raw_count", "raw_velocity")}
+    ok = dict(index=0, seed=0, status="ok", message="", peak_q_in=0.4, peak_q_weir=0.44,
+              t_peak_in=1.3, t_peak_weir=1.8, peak_ratio=1.1, forms=forms)
+    late = dict(index=1, seed=0, status="unstable", message="stop", after_both_peaks=True,
+                forms=forms, **{k: None for k in ("peak_q_in", "peak_q_weir", "t_peak_in",
+                                                  "t_peak_weir", "peak_ratio")})
+    early = dict(late, index=2, after_both_peaks=False)
+    st = ensemble_stats([ok, late, early], seed=0, jitter=1e-6)
+    f = {m["index"]: m for m in st["failed"]}
+    assert f[1]["after_both_peaks"] is True and f[1]["peaks"] == forms
+    assert f[2]["after_both_peaks"] is False and "peaks" not in f[2]
+    assert st["forms"]["smoothed"]["peak_ratio"]["n"] == 1

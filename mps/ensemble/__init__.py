@@ -73,12 +73,23 @@ def ensemble_stats(members, *, seed, jitter) -> dict:
             "t_peak_weir", "peak_ratio")
     out = dict(count=len(members), seed=seed, jitter=jitter, jitter_units="l0",
                finished=sum(m.get("status") == "ok" for m in members),
-               failed=[dict(index=m["index"], status=m["status"], message=m["message"])
+               failed=[dict(index=m["index"], status=m["status"], message=m["message"],
+                            **_kept_peaks(m))
                        for m in members if m.get("status") != "ok"],
                interval=INTERVAL_NOTE)
     out.update(summarise(members))
     out.update(form_stats(members))
     out["members"] = [{k: m.get(k) for k in keep} for m in members]
+    return out
+
+
+def _kept_peaks(m) -> dict:
+    """A stopped member's peaks when it stopped after both (`member.form_record`)."""
+    if "after_both_peaks" not in m:
+        return {}
+    out = dict(after_both_peaks=m["after_both_peaks"])
+    if m["after_both_peaks"]:
+        out["peaks"] = m["forms"]
     return out
 
 
