@@ -132,6 +132,51 @@ def collect(src, dest=None) -> int:
     return n
 
 
+def collect_peer(src, dest=None) -> int:
+    """Copy the peer's finished weir members (`benchmarks.peer_weir`, ``src``/members)
+    into ``dest`` (default results/weir-peer/members); returns how many were new."""
+    src = Path(src) / "members"
+    if not src.is_dir():
+        raise ValueError(f"peer={str(src.parent)!r} has no members/ folder "
+                         "(python -m benchmarks.peer_weir --out)")
+    dest = Path(dest) if dest is not None else RESULTS / "weir-peer" / "members"
+    n = 0
+    for f in sorted(src.glob("*.json")):
+        if f.name.startswith("."):
+            continue
+        text = json.dumps(json.loads(f.read_text(encoding="utf-8")), sort_keys=True,
+                          separators=(",", ":")) + "\n"
+        target = dest / f.name
+        if target.exists() and target.read_text(encoding="utf-8") == text:
+            continue
+        dest.mkdir(parents=True, exist_ok=True)
+        target.write_text(text, encoding="utf-8")
+        n += 1
+    return n
+
+
+def peer_members(folder) -> list:
+    """The peer's member records as (spec, record, None), the shape `rows_from_members`
+    reads."""
+    out = []
+    for f in sorted(Path(folder).glob("*.json")) if Path(folder).is_dir() else ():
+        d = json.loads(f.read_text(encoding="utf-8"))
+        rec = d["record"]
+        if "error" in rec:
+            continue
+        out.append((dict(scene_kwargs=dict(l0=rec["l0"], pond=rec["pond"])), rec, None))
+    return out
+
+
+def peer_failures(folder) -> list:
+    out = []
+    for f in sorted(Path(folder).glob("*.json")) if Path(folder).is_dir() else ():
+        rec = json.loads(f.read_text(encoding="utf-8"))["record"]
+        if "error" in rec:
+            out.append(dict(file=f.name, error=rec["error"]))
+    return out
+
+
 def load_members(folder) -> list:
     """[(spec dict, record, commit)] of every member file in ``folder``."""
     folder = Path(folder)
@@ -405,6 +450,13 @@ def build(ladder=LADDER, results=RESULTS, *, seed=0) -> tuple:
         prob = dict(probability=None, l0=PAPER_L0, members=0)
         sens = None
     ext = extrapolate(samples, seed=seed)
+    peer = peer_members(Path(results) / "weir-peer" / "members")
+    second = None
+    if peer:
+        from benchmarks.peers import PEER
+        second = dict(name=f"{PEER} (pysplishsplash 2.19.0, benchmarks.peer_weir: this "
+                      "engine's water and solids, its gauges)",
+                      rows=rows_from_members(peer, seed=seed))
     answer = {
         "paper": {"ratio": PAPER_RATIO, "note": PAPER_NOTE},
         "form": "smoothed",
@@ -413,17 +465,34 @@ def build(ladder=LADDER, results=RESULTS, *, seed=0) -> tuple:
         "finest_l0": min(r["l0"] for r in rows) if rows else None,
         "extrapolated": ext,
         "single_run_raw_ge_1_25": prob,
-        "second_method": None,
+        "second_method": second,
         "source": source,
         "created_utc": created,
     }
     return answer, sens
 
 
+def weir_peer_file(answer, results=RESULTS) -> dict | None:
+    """results/weir-peer.json: the peer's rows beside this engine's at the same l0."""
+    sm = answer.get("second_method")
+    if not sm:
+        return None
+    mine = {r["l0"]: r for r in answer["rows"]}
+    return dict(peer=sm["name"], rows=sm["rows"],
+                engine_rows=[mine[r["l0"]] for r in sm["rows"] if r["l0"] in mine],
+                failed=peer_failures(Path(results) / "weir-peer" / "members"),
+                method=__import__("benchmarks.peer_weir", fromlist=["x"]).__doc__,
+                source="results/weir-peer/members (python -m benchmarks.peer_weir)",
+                created_utc=answer["created_utc"])
+
+
 def write(results=RESULTS, ladder=LADDER) -> list:
     from mps.sweep import write_json
     answer, sens = build(ladder, results)
     paths = [write_json(os.path.join(results, "answer.json"), answer)]
+    wp = weir_peer_file(answer, results)
+    if wp is not None:
+        paths.append(write_json(os.path.join(results, "weir-peer.json"), wp))
     if sens is not None:
         paths.append(write_json(os.path.join(results, "sensitivity.json"), sens))
     return paths
@@ -487,9 +556,31 @@ def render(a: dict) -> str:
         verdict = ("above" if above else "below" if below else "not distinguishable from")
         out.append(f"\nAt the finest l0 so far ({fin['l0']:g} m) the smoothed ratio is "
                    f"{fin['ratio_mean']:.3f}, {verdict} the paper's 1.25 at 90% confidence.")
-    out.append(f"\nSecond method: "
-               f"{'none yet' if a['second_method'] is None else a['second_method']['name']}."
-               f"  Source: {a['source']}; computed {a['created_utc']}.")
+    sm = a["second_method"]
+    if sm is None:
+        out.append("\nSecond method: none yet.")
+    else:
+        mine = {r["l0"]: r for r in rows}
+        out += ["", f"Second method: {sm['name']}; the same members' statistics, this "
+                "engine's row at the same l0 beside it.", "",
+                "| l0 [m] | method | K pond / no pond | ratio, pond | ratio, no pond | "
+                "pond effect [m²/s] | raw 0.02 s count | wall per member [s] |",
+                "|---|---|---|---|---|---|---|---|"]
+        for r in sm["rows"]:
+            for name, x in (("peer (DFSPH)", r), ("this engine (MPS)", mine.get(r["l0"]))):
+                if x is None:
+                    continue
+                rc = x["forms"]["raw_count"]
+                out.append(
+                    f"| {x['l0']:g} | {name} | {x['K_pond']} / {x['K_no_pond']} | "
+                    f"{_f(x['ratio_mean'])} ± {_f(x['ratio_sd'])} | "
+                    f"{_f(x['no_pond_ratio_mean'])} ± {_f(x['no_pond_ratio_sd'])} | "
+                    f"{_f(x['pond_effect_mean'], signed=True)} "
+                    f"[{_f(x['pond_effect_lo'], signed=True)}, "
+                    f"{_f(x['pond_effect_hi'], signed=True)}] | "
+                    f"{_f(rc['ratio_mean'])} ± {_f(rc['ratio_sd'])} | "
+                    f"{_f(x['wall_seconds_per_member'], 1)} |")
+    out.append(f"\nSource: {a['source']}; computed {a['created_utc']}.")
     return "\n".join(out) + "\n"
 
 
@@ -520,6 +611,9 @@ def add_parser(sub):
     p.add_argument("--collect", nargs="+", metavar="DIR", default=(),
                    help="first copy the finished members of these sweep folders into "
                         "results/ladder/ (compacted)")
+    p.add_argument("--peer", metavar="DIR", default=None,
+                   help="first copy the peer's weir members (python -m benchmarks.peer_weir "
+                        "--out DIR) into results/weir-peer/")
     p.add_argument("--results", default=str(RESULTS), help="results folder")
     p.set_defaults(func=_cli)
 
@@ -529,6 +623,9 @@ def _cli(args) -> int:
         n = collect(d, Path(args.results) / "ladder" /
                     ("pond-level" if str(d).rstrip("/").endswith("-pond-level") else "members"))
         print(f"collected {n} new member records from {d}")
+    if args.peer:
+        n = collect_peer(args.peer, Path(args.results) / "weir-peer" / "members")
+        print(f"collected {n} new peer member records from {args.peer}")
     for p in write(Path(args.results), Path(args.results) / "ladder"):
         print(f"wrote {p}")
     return 0
