@@ -472,6 +472,45 @@ def build(ladder=LADDER, results=RESULTS, *, seed=0) -> tuple:
     return answer, sens
 
 
+def convergence_table(ladder=LADDER) -> dict | None:
+    """results/ladder/convergence.json: the sweep's own table (`mps.sweep.convergence`, the
+    format of results/convergence.json, which the README's convergence block and the
+    lessons read; lesson 08's check cell pins that file's rows, so the ladder's table is
+    written beside it until the lessons move to it) from the ladder's complete rungs:
+    every member of both ensembles landed (K of `benchmarks.ladder.RUNGS`).  None while no
+    rung is complete."""
+    from benchmarks.ladder import RUNGS, SCENE_KWARGS, SEED, T_END
+    from mps.ensemble.member import JITTER, MemberSpec
+    from mps.output.provenance import provenance
+    from mps.sweep import convergence
+    members = load_members(Path(ladder) / "members")
+    want = dict(RUNGS)
+    keep = []
+    for l0, k in RUNGS:
+        mine = [m for m in members if abs(m[0]["scene_kwargs"]["l0"] - l0) < 1e-12]
+        if sum(m[0]["scene_kwargs"]["pond"] for m in mine) == k and \
+                sum(not m[0]["scene_kwargs"]["pond"] for m in mine) == k:
+            keep += sorted(mine, key=lambda m: (not m[0]["scene_kwargs"]["pond"],
+                                                m[0]["index"]))
+    if not keep:
+        return None
+    specs = [MemberSpec.from_dict(sp) for sp, _, _ in keep]
+    table = convergence(specs, [r for _, r, _ in keep], seed=SEED, jitter=JITTER)
+    commits = sorted({c for *_, c in keep if c})
+    l0s = " ".join(f"{l0:g}" for l0 in want)
+    table.update(
+        provenance=provenance(f"python -m benchmarks.ladder --out DIR (l0 = {l0s}); "
+                              "python -m mps answer --collect DIR"),
+        commit=commits[0] if len(commits) == 1 else ", ".join(commits), dirty=False,
+        scene="weir_surge", scene_kwargs=dict(SCENE_KWARGS, sections=list(
+            SCENE_KWARGS["sections"])), params={}, t_end=T_END, count=max(want.values()),
+        seed=SEED, jitter=JITTER, jitter_units="l0", pond="both", scheduler=None,
+        source="results/ladder/members (the convergence ladder of issue 28: complete "
+               "rungs only)",
+        created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    return table
+
+
 def weir_peer_file(answer, results=RESULTS) -> dict | None:
     """results/weir-peer.json: the peer's rows beside this engine's at the same l0."""
     sm = answer.get("second_method")
@@ -490,6 +529,9 @@ def write(results=RESULTS, ladder=LADDER) -> list:
     from mps.sweep import write_json
     answer, sens = build(ladder, results)
     paths = [write_json(os.path.join(results, "answer.json"), answer)]
+    conv = convergence_table(ladder)
+    if conv is not None:     # beside results/convergence.json, which lesson 08 still pins
+        paths.append(write_json(os.path.join(ladder, "convergence.json"), conv))
     wp = weir_peer_file(answer, results)
     if wp is not None:
         paths.append(write_json(os.path.join(results, "weir-peer.json"), wp))
