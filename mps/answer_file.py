@@ -556,7 +556,9 @@ def render(a: dict) -> str:
            "headline form: smoothed (0.1 s moving average of the 0.02 s crossing count). "
            "Mean ± sd over the members, [90% confidence interval of the mean]; pond effect: "
            "weir peak with the pond minus without [90% bootstrap interval]; the other forms "
-           "are the same members read from raw 0.02 s bins.", "",
+           "are the same members read from raw 0.02 s bins. Wall: seconds per member on "
+           "the shared machine while the ladder ran (what a row cost there, not a speed "
+           "comparison).", "",
            "| l0 [m] | K pond / no pond | ratio, pond | ratio, no pond | pond effect "
            "[m²/s] | raw 0.02 s count | raw 0.02 s velocity | wall per member [s] |",
            "|---|---|---|---|---|---|---|---|"]
