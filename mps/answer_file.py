@@ -76,6 +76,23 @@ def t_quantile(q: float, df: int) -> float:
     return 0.5 * (lo + hi)
 
 
+def chi2_sf(x: float, dof: int) -> float:
+    """P(X >= x) for a chi-square variable with ``dof`` degrees of freedom (the pdf
+    integrated numerically from 0 to x)."""
+    if dof < 1:
+        raise ValueError(f"dof={dof!r} must be at least 1")
+    if x <= 0:
+        return 1.0
+    k = dof / 2.0
+    s = np.linspace(0.0, x, 40001)[1:]
+    logf = (k - 1) * np.log(s) - s / 2 - k * math.log(2) - math.lgamma(k)
+    f = np.exp(logf)
+    # the first panel by the pdf's own integral near 0: (s/2)^k / Gamma(k + 1)
+    head = math.exp(k * math.log(s[0] / 2) - math.lgamma(k + 1))
+    body = float(np.sum((f[1:] + f[:-1]) * np.diff(s)) / 2)
+    return max(0.0, 1.0 - head - body)
+
+
 def mean_ci(values, level=LEVEL) -> dict:
     """n, mean, sd (ddof 1) and the ``level`` confidence interval of the mean (Student's t;
     None with fewer than two values)."""
@@ -282,12 +299,14 @@ def extrapolate(samples: dict, *, seed=0, resamples=RESAMPLES) -> dict:
     """The ratio extrapolated to l0 -> 0 from ``samples`` {l0: member ratios}, or the plain
     statement that the data do not support it.
 
-    Supported only when (1) three or more l0 have two or more members each; (2) the three
-    finest means move monotonically (Richardson's premise: the error shrinks steadily with
-    l0); (3) the change between the two finest l0 exceeds twice its standard error (else
-    there is no trend to extrapolate: the finest mean stands, within its interval); (4) the
-    fitted order p lies inside `P_RANGE` in 90% of member bootstrap refits.  The interval
-    is the 5th-95th percentile of r_inf over refits on members resampled within each l0.
+    Supported only when (1) four or more l0 have two or more members each (three fix
+    r_inf, C and p exactly and leave nothing to test the law with); (2) the three finest
+    means move monotonically (Richardson's premise: the error shrinks steadily with l0);
+    (3) the change between the two finest l0 exceeds twice its standard error (else there
+    is no trend to extrapolate: the finest mean stands, within its interval); (4) the law
+    fits the means within their errors (chi-square p-value >= 0.05); (5) the fitted order
+    p lies inside `P_RANGE` in 90% of member bootstrap refits.  The interval is the
+    5th-95th percentile of r_inf over refits on members resampled within each l0.
     """
     method = ("weighted least squares r(l0) = r_inf + C l0^p, p on a grid in "
               f"[{P_RANGE[0]:g}, {P_RANGE[1]:g}], weights 1/se^2 of each l0's mean; interval: "
@@ -295,10 +314,10 @@ def extrapolate(samples: dict, *, seed=0, resamples=RESAMPLES) -> dict:
               "resampled within each l0")
     none = dict(ratio=None, lo=None, hi=None, method=method)
     ks = sorted((l0 for l0, v in samples.items() if len(v) >= 2), reverse=True)
-    if len(ks) < 3:
+    if len(ks) < 4:
         return dict(none, reason=f"only {len(ks)} l0 with two or more finished members "
                     f"({', '.join(f'{k:g}' for k in ks) or 'none'}); a fit of r_inf, C "
-                    "and p needs three")
+                    "and p that the data can test needs four (three fit it exactly)")
     v = {k: np.asarray(samples[k], float) for k in ks}
     m = np.array([v[k].mean() for k in ks])
     se = np.array([v[k].std(ddof=1) / math.sqrt(len(v[k])) for k in ks])
@@ -313,6 +332,11 @@ def extrapolate(samples: dict, *, seed=0, resamples=RESAMPLES) -> dict:
                     f"its standard error ({2 * se_last:.3f}): no trend left to "
                     f"extrapolate; the finest l0's mean and interval stand")
     r_inf, c, p, chi2 = fit(ks, m, se)
+    pval = chi2_sf(chi2, len(ks) - 3)
+    if pval < 0.05:
+        return dict(none, reason=f"the law r_inf + C l0^p does not fit the means within "
+                    f"their errors (best p = {p:.2f}, chi2 = {chi2:.2f} on {len(ks) - 3} "
+                    f"degrees of freedom, p-value {pval:.3f})")
     rng = np.random.default_rng([int(seed), 0xA5])
     fits, edge = [], 0
     for _ in range(resamples):
@@ -332,7 +356,7 @@ def extrapolate(samples: dict, *, seed=0, resamples=RESAMPLES) -> dict:
     return dict(ratio=r_inf, lo=float(lo), hi=float(hi), method=method,
                 reason=f"supported: the three finest means move monotonically, the last "
                 f"change exceeds twice its standard error; best p = {p:.2f}, chi2 = "
-                f"{chi2:.2f} on {len(ks) - 3} degrees of freedom")
+                f"{chi2:.2f} on {len(ks) - 3} degrees of freedom (p-value {pval:.2f})")
 
 
 # ----------------------------------------------------------------------------------------

@@ -70,11 +70,26 @@ def test_extrapolation_brackets_the_law_and_refuses_what_the_data_cannot_carry()
     assert e["ratio"] is not None, e["reason"]
     assert e["lo"] <= 0.9 + 0.01 and e["hi"] >= 0.9 - 0.01
     few = A.extrapolate({0.04: [1.0, 1.1], 0.02: [0.9, 1.0]})
-    assert few["ratio"] is None and "needs three" in few["reason"]
-    zigzag = A.extrapolate({0.04: [1.2, 1.3], 0.02: [0.9, 1.0], 0.01: [1.1, 1.2]})
+    assert few["ratio"] is None and "needs four" in few["reason"]
+    three = A.extrapolate({0.04: [1.2, 1.3], 0.02: [1.0, 1.1], 0.01: [0.8, 0.9]})
+    assert three["ratio"] is None and "needs four" in three["reason"]
+    zigzag = A.extrapolate({0.05: [1.5, 1.6], 0.04: [1.2, 1.3], 0.02: [0.9, 1.0],
+                            0.01: [1.1, 1.2]})
     assert zigzag["ratio"] is None and "not monotone" in zigzag["reason"]
-    flat = A.extrapolate({0.04: [1.2, 1.3], 0.02: [1.0, 1.1], 0.01: [0.99, 1.09]})
+    flat = A.extrapolate({0.05: [1.5, 1.6], 0.04: [1.2, 1.3], 0.02: [1.0, 1.1],
+                          0.01: [0.99, 1.09]})
     assert flat["ratio"] is None and "no trend" in flat["reason"]
+    # a law the means do not follow within their (tiny) errors: refused by its chi-square
+    bent = {h: list(v + 1e-4 * np.arange(4)) for h, v in
+            {0.05: 1.5, 0.04: 1.1, 0.03: 1.05, 0.02: 0.9, 0.01: 0.6}.items()}
+    e = A.extrapolate(bent, resamples=50)
+    assert e["ratio"] is None and "does not fit" in e["reason"]
+
+
+@pytest.mark.parametrize("x, dof, table", [(3.841, 1, 0.05), (5.991, 2, 0.05),
+                                           (2.706, 1, 0.10), (11.070, 5, 0.05)])
+def test_chi2_tail_matches_the_printed_table(x, dof, table):
+    assert A.chi2_sf(x, dof) == pytest.approx(table, abs=2e-4)
 
 
 def test_the_committed_answer_file_has_the_agreed_schema_and_the_readme_renders_it():
