@@ -293,6 +293,7 @@ def run_member(spec: MemberSpec, *, progress=None, cancel=None,
                      if k in ser}
     m = result.meta
     rec.update(digest=digest(result), steps=m["steps"], t_reached=m["t_reached"],
+               courant_retries=m.get("courant_retries"),
                wall_seconds=m["wall_seconds"], n_particles=m["n_particles"],
                backend=m["backend"], worker=worker_facts())
     return rec
