@@ -123,7 +123,6 @@ def collect(src, dest=None) -> int:
     """Copy the finished members of sweep folder ``src`` (``src``/members/*.json) into
     ``dest`` (default results/ladder/members, or .../pond-level for a pond-level sweep),
     compacted; returns how many files were new or changed."""
-    from mps.sweep import write_json
     src = Path(src)
     folder = src / "members"
     if not folder.is_dir():

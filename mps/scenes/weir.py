@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from mps.params import Params, check_positive, check_range
-from mps.scenes.base import (assemble_scene, cells, estimate_count,
+from mps.scenes.base import (assemble_scene, estimate_count,
                      check_particle_budget, lattice_centres)
 from mps.scenes.registry import SceneEntry, SceneOption
 
@@ -203,9 +203,8 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
 
     gravity_dir = (math.sin(theta), -math.cos(theta))
     domain = (-t, x_end, -t, top + 1.0)
-    eff_h = (len(lattice_centres(slit_height, weir_height, l0)) * l0 +
-             (lattice_centres(0.0, slit_height, l0).size * l0 if slit_height > 0 else 0.0)
-             if has_weir else 0.0)
+    crest = lattice_centres(slit_height, weir_height, l0) if has_weir else ()
+    eff_h = float(crest[-1]) + 0.5 * l0 if len(crest) else 0.0   # the crest as built
     info = dict(slope_deg=slope, length=length, x_end=x_end, weir_x=weir_x,
                 weir_height=weir_height, weir_thickness=weir_thickness_built,
                 weir_thickness_requested=weir_thickness,
