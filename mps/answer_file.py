@@ -229,7 +229,9 @@ def rows_from_members(members, *, seed=0) -> list:
         nr = mean_ci([_form_ratio(m, "smoothed") for m in dry])
         pe = pond_effect([m["forms"]["smoothed"]["peak_q_weir"] for m in pond],
                          [m["forms"]["smoothed"]["peak_q_weir"] for m in dry], seed=seed)
-        d = pe.get("difference") or {}
+        d = dict(pe.get("difference") or {})
+        if min(len(pond), len(dry)) < 2:       # one member: a bootstrap of nothing
+            d.update(lo90=None, hi90=None)
         walls = [m["wall_seconds"] for m in by[l0].get(True, []) + by[l0].get(False, [])
                  if m.get("wall_seconds") is not None]
         forms = {}
@@ -571,6 +573,22 @@ def _f(x, d=3, signed=False):
     return f"{x:+.{d}f}" if signed else f"{x:.{d}f}"
 
 
+def _pe(r) -> str:
+    """The pond effect with its interval (the interval left out where there is none)."""
+    if r["pond_effect_mean"] is None:
+        return "n/a"
+    if r["pond_effect_lo"] is None:
+        return f"{r['pond_effect_mean']:+.3f}"
+    return (f"{r['pond_effect_mean']:+.3f} [{r['pond_effect_lo']:+.3f}, "
+            f"{r['pond_effect_hi']:+.3f}]")
+
+
+def _pm(mean, sd) -> str:
+    if mean is None:
+        return "n/a"
+    return f"{mean:.3f}" + ("" if sd is None else f" ± {sd:.3f}")
+
+
 def render(a: dict) -> str:
     """The README block "What the engine says about the paper's +25%" from answer.json."""
     rows = a["rows"]
@@ -590,9 +608,7 @@ def render(a: dict) -> str:
         sd = "" if r["ratio_sd"] is None else f" ± {r['ratio_sd']:.3f}"
         ci = "" if r["ratio_lo"] is None else f" [{r['ratio_lo']:.3f}, {r['ratio_hi']:.3f}]"
         nsd = "" if r["no_pond_ratio_sd"] is None else f" ± {r['no_pond_ratio_sd']:.3f}"
-        pe = (f"{_f(r['pond_effect_mean'], signed=True)} [{_f(r['pond_effect_lo'], signed=True)}"
-              f", {_f(r['pond_effect_hi'], signed=True)}]"
-              if r["pond_effect_mean"] is not None else "n/a")
+        pe = _pe(r)
 
         def fm(k):
             x = f.get(k) or {}
@@ -640,12 +656,10 @@ def render(a: dict) -> str:
                 rc = x["forms"]["raw_count"]
                 out.append(
                     f"| {x['l0']:g} | {name} | {x['K_pond']} / {x['K_no_pond']} | "
-                    f"{_f(x['ratio_mean'])} ± {_f(x['ratio_sd'])} | "
-                    f"{_f(x['no_pond_ratio_mean'])} ± {_f(x['no_pond_ratio_sd'])} | "
-                    f"{_f(x['pond_effect_mean'], signed=True)} "
-                    f"[{_f(x['pond_effect_lo'], signed=True)}, "
-                    f"{_f(x['pond_effect_hi'], signed=True)}] | "
-                    f"{_f(rc['ratio_mean'])} ± {_f(rc['ratio_sd'])} | "
+                    f"{_pm(x['ratio_mean'], x['ratio_sd'])} | "
+                    f"{_pm(x['no_pond_ratio_mean'], x['no_pond_ratio_sd'])} | "
+                    f"{_pe(x)} | "
+                    f"{_pm(rc['ratio_mean'], rc['ratio_sd'])} | "
                     f"{_f(x['wall_seconds_per_member'], 1)} |")
     out.append(f"\nSource: {a['source']}; computed {a['created_utc']}.")
     return "\n".join(out) + "\n"

@@ -127,3 +127,11 @@ def test_a_section_ratio_from_the_raw_crossings_is_the_members_own_smoothed_rati
             rec["forms"]["smoothed"]["peak_ratio"], abs=1e-12)
         assert A.section_ratio(rec, l0, 4.0, 6.02, form="raw_count") == pytest.approx(
             rec["forms"]["raw_count"]["peak_ratio"], abs=1e-12)
+
+
+def test_one_member_a_side_gives_no_pond_effect_interval():
+    members = [_member(0.02, True, 0, 1.0, 0.5), _member(0.02, False, 0, 0.8, 0.4)]
+    (row,) = A.rows_from_members(members)
+    assert row["pond_effect_mean"] == pytest.approx(0.1, abs=1e-12)
+    assert row["pond_effect_lo"] is None and row["pond_effect_hi"] is None
+    assert row["ratio_sd"] is None and row["ratio_lo"] is None
