@@ -411,14 +411,15 @@ def sensitivity(members, pond_level_members=(), l0=SENSITIVITY_L0) -> dict:
                 "each gauging all six sections); the last from members with the pond "
                 "filled one l0 below the crest")
     else:
-        note += f"; an interim table until the {SENSITIVITY_L0:g} m members land"
+        note += (f"; the same reading at a coarser rung than the study's "
+                 f"{SENSITIVITY_L0:g} m, for the trend with l0")
     return dict(l0=l0, form="smoothed", level=LEVEL, rows=rows, note=note)
 
 
 def sensitivity_tables(members, pond_level_members=()) -> list:
-    """`sensitivity` at the study's l0 (0.02 m, first) and, until its members land, at
-    every coarser l0 of the ladder with at least 4 finished pond members (the same
-    reading, for the trend; the pond-level row is measured at 0.02 m only)."""
+    """`sensitivity` at the study's l0 (0.02 m, first) and at every other l0 of the ladder
+    with at least 4 finished pond members (the same reading, for the trend with l0; the
+    pond-level row is measured at 0.02 m only)."""
     l0s = sorted({float(s["scene_kwargs"]["l0"]) for s, r, _ in members
                   if s["scene_kwargs"]["pond"] and _ok(r)}, reverse=True)
     count = {l0: sum(1 for s, r, _ in members if abs(s["scene_kwargs"]["l0"] - l0) < 1e-12
