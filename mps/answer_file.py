@@ -411,7 +411,7 @@ def sensitivity(members, pond_level_members=(), l0=SENSITIVITY_L0) -> dict:
                 "each gauging all six sections); the last from members with the pond "
                 "filled one l0 below the crest")
     else:
-        note += (f"; the same reading at a coarser rung than the study's "
+        note += (f"; the same reading at another rung than the study's "
                  f"{SENSITIVITY_L0:g} m, for the trend with l0")
     return dict(l0=l0, form="smoothed", level=LEVEL, rows=rows, note=note)
 
