@@ -176,7 +176,8 @@ def default_gauges(scene, t_end):
     if "wall_face_x" in scene.info:
         gauges.append(FrontGauge(scene.info["wall_face_x"], p.l0))
     if "sections" in scene.info:
-        gauges.append(HydrographGauge(scene.info["sections"], p.l0, t_end))
+        gauges.append(HydrographGauge(scene.info["sections"], p.l0, t_end,
+                                      gauged=scene.info.get("gauged")))
     if "depth_profile" in scene.info:
         d = scene.info["depth_profile"]
         gauges.append(DepthProfile(d["x0"], d["x1"], d["bin_width"], p.l0, d["interval"]))

@@ -29,6 +29,7 @@ class Recorder:
         self.scene, self.params, self.gauges, self.stepper = scene, params, gauges, stepper
         self.solver, self.threads, self.t_end = solver, threads, t_end
         self.compile_seconds = compile_seconds
+        self.courant_retries = 0        # steps taken again under the adaptive step's stop
         self.diag = {k: [] for k in DIAG_NAMES}
         self.times = []
         self.snaps = {"t": [], "pos": [], "vel": [], "p": [], "kind": []}
@@ -83,7 +84,7 @@ class Recorder:
                     particle_steps_per_second=self.particle_steps / wall if wall > 0
                     else 0.0,
                     status=status, message=message, warnings=self.warnings,
-                    releases=self.released,
+                    releases=self.released, courant_retries=self.courant_retries,
                     group_names={str(k): v for k, v in scene.group_names.items()},
                     gravity_dir=list(scene.gravity_dir), domain=list(scene.domain))
         meta.update(getattr(stepper, "meta", None) or {})

@@ -26,6 +26,10 @@ from mps.physics.kinds import FLUID, GHOST
 from mps.physics.step import State, Constants, NumpyBackend
 
 BACKENDS = ("auto", "numpy", "numba")
+#: with the adaptive step, a step whose Courant number passes courant_stop is taken again
+#: from the same state, shorter (a splash particle the pressure accelerates within the
+#: step: the bound |u| + g dt from the step's start cannot see it), at most this many times
+COURANT_RETRIES = 8
 
 
 def numba_available() -> bool:
@@ -221,11 +225,19 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
             active = int(np.count_nonzero(state.kind != GHOST))
         # 3 the step (the backend)
         previous = state
-        try:
-            state, info = stepper.step(state, dt)
-        except PressureSolveError as e:
-            state = previous
-            rec.fail(state, "pressure-solve", str(e), t + dt, k + 1)
+        tries = 0
+        while True:
+            try:
+                state, info = stepper.step(previous, dt)
+            except PressureSolveError as e:
+                state = previous
+                rec.fail(state, "pressure-solve", str(e), t + dt, k + 1)
+            if not (params.adaptive_dt and info.courant > params.courant_stop
+                    and tries < COURANT_RETRIES):
+                break
+            tries += 1                   # again from `previous`, shorter: see COURANT_RETRIES
+            dt *= min(0.5, params.courant / info.courant)
+        rec.courant_retries += tries
         k += 1
         t = k * params.dt if not params.adaptive_dt else t + dt
         rec.particle_steps += active
@@ -249,9 +261,14 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
         if info.courant > params.courant_stop:
             fluid = state.kind == FLUID
             speed = np.where(fluid, np.hypot(state.vel[:, 0], state.vel[:, 1]), -1.0)
+            rule = (f"adaptive step (courant={params.courant:g}, at most dt={params.dt:g} s; "
+                    f"this step retried {tries} times down to dt={dt:g} s)"
+                    if params.adaptive_dt else f"fixed step dt={dt:g} s")
+            fix = ("use a smaller dt or a smaller courant" if params.adaptive_dt else
+                   "use a smaller dt or adaptive_dt=True")
             rec.fail(state, "courant", f"Courant number {info.courant:.3g} exceeds "
-                     f"courant_stop={params.courant_stop:g} (dt={dt:g} s, l0={l0:g} m): use "
-                     f"a smaller dt or adaptive_dt=True", t, k, int(np.argmax(speed)))
+                     f"courant_stop={params.courant_stop:g} under the {rule}, l0={l0:g} m: "
+                     f"{fix}", t, k, int(np.argmax(speed)))
         if wall_hit is not None:
             rec.fail(state, "through-wall", "a fluid particle went through a wall", t, k,
                      wall_hit)

@@ -31,6 +31,7 @@ from mps.ensemble.member import (JITTER, MemberSpec, check_count, check_jitter, 
                                  check_workers, member_specs, run_member)
 from mps.run import RunSpec
 from mps.ensemble.stats import INTERVAL_NOTE, pond_effect, summarise
+from mps.ensemble.forms import form_stats
 
 __all__ = ["run_ensemble", "run_pair", "pair_specs", "execute", "ensemble_stats",
            "MemberSpec", "member_specs", "run_member", "check_options", "check_jitter",
@@ -81,11 +82,23 @@ def ensemble_stats(members, *, seed, jitter) -> dict:
             "t_peak_weir", "peak_ratio")
     out = dict(count=len(members), seed=seed, jitter=jitter, jitter_units="l0",
                finished=sum(m.get("status") == "ok" for m in members),
-               failed=[dict(index=m["index"], status=m["status"], message=m["message"])
+               failed=[dict(index=m["index"], status=m["status"], message=m["message"],
+                            **_kept_peaks(m))
                        for m in members if m.get("status") != "ok"],
                interval=INTERVAL_NOTE)
     out.update(summarise(members))
+    out.update(form_stats(members))
     out["members"] = [{k: m.get(k) for k in keep} for m in members]
+    return out
+
+
+def _kept_peaks(m) -> dict:
+    """A stopped member's peaks when it stopped after both (`member.form_record`)."""
+    if "after_both_peaks" not in m:
+        return {}
+    out = dict(after_both_peaks=m["after_both_peaks"])
+    if m["after_both_peaks"]:
+        out["peaks"] = m["forms"]
     return out
 
 
