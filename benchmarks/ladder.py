@@ -16,10 +16,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mps.scenes.weir import SECTIONS as WEIR   # the paper's inflow and crest sections
+
 #: (l0 [m], members K per pond setting), coarsest first
 RUNGS = ((0.04, 8), (0.025, 8), (0.02, 8), (0.0125, 8), (0.01, 8), (0.00625, 4))
 #: the gauged sections [m]: the paper's 4.0 and 6.02 and the sensitivity study's
-SECTIONS = (4.0, 4.5, 4.87, 5.98, 6.02, 6.06)
+SECTIONS = (WEIR[0], 4.5, 4.87, 5.98, WEIR[1], 6.06)
 T_END = 3.0
 SEED = 0
 #: every member's scene options: the full scene with the adaptive step (at most the

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.peers import PEER, _tail, box_obj, ensure_peer, peer_env
+from benchmarks.peers import PEER, tail_of, box_obj, ensure_peer, peer_env
 
 ROOT = Path(__file__).resolve().parent.parent
 PEER_GAP = 1.0           # in l0: the mesh behind each wetted face
@@ -139,7 +139,7 @@ def run_member(python, folder, l0, pond, index, t_end=3.0, seed=0, timeout=TIMEO
         return dict(error=f"peer run exceeded {timeout} s")
     if r.returncode != 0 or not out.exists():
         sig = f" (signal {-r.returncode})" if r.returncode < 0 else ""
-        return dict(error=f"peer run exit {r.returncode}{sig}: {_tail(r.stderr or r.stdout)}")
+        return dict(error=f"peer run exit {r.returncode}{sig}: {tail_of(r.stderr or r.stdout)}")
     d = json.loads(out.read_text())
     bad = check_inside(d, l0, info)
     if bad:

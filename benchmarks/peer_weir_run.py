@@ -28,6 +28,7 @@ def main(argv):
     import pysplishsplash as sph
     from types import SimpleNamespace
     from mps.driver.hydrograph import HydrographGauge
+    from mps.scenes.weir import gauged_pair
     from mps.physics.kinds import FLUID
 
     start = np.asarray(job["particles"], dtype=float)
@@ -65,9 +66,9 @@ def main(argv):
         where[ids] = np.arange(made)
         return buf[where[mine]]
 
-    gauge = HydrographGauge(job["sections"], job["l0"], job["t_end"])
+    gauge = HydrographGauge(job["sections"], job["l0"], job["t_end"],
+                            gauged=gauged_pair(job["sections"]))
     kind = np.full(n, FLUID, dtype=np.int8)
-    extent = dict(x_min=np.inf, y_min=np.inf, x_max=-np.inf)
     steps = [0]
     last_t = [0.0]
 

@@ -186,7 +186,7 @@ def ensure_peer(venv, install=True, package=PEER_PACKAGE, module=PEER_MODULE):
         r = subprocess.run([sys.executable, "-m", "venv", str(venv)], capture_output=True,
                            text=True, timeout=600)
         if r.returncode != 0 or not os.path.exists(py):
-            return None, f"python -m venv {venv} failed: {_tail(r.stderr)}"
+            return None, f"python -m venv {venv} failed: {tail_of(r.stderr)}"
     ok, why = _imports(py, module)
     if ok:
         return py, None
@@ -195,7 +195,7 @@ def ensure_peer(venv, install=True, package=PEER_PACKAGE, module=PEER_MODULE):
     r = subprocess.run([py, "-m", "pip", "install", "-q", package], capture_output=True,
                        text=True, timeout=1800)
     if r.returncode != 0:
-        return None, f"pip install {package} failed: {_tail(r.stderr or r.stdout)}"
+        return None, f"pip install {package} failed: {tail_of(r.stderr or r.stdout)}"
     ok, why = _imports(py, module)
     return (py, None) if ok else (None, f"{module} does not import after install: {why}")
 
@@ -209,10 +209,10 @@ def _imports(py, module):
     if r.returncode == 0:
         return True, None
     sig = f" (signal {-r.returncode})" if r.returncode < 0 else ""
-    return False, f"exit {r.returncode}{sig}: {_tail(r.stderr)}"
+    return False, f"exit {r.returncode}{sig}: {tail_of(r.stderr)}"
 
 
-def _tail(text, n=300):
+def tail_of(text, n=300):
     text = (text or "").strip()
     return text[-n:] if text else "(no message)"
 
@@ -233,7 +233,7 @@ def run_peer(python, folder, ratio=20, t_end=PEER_T_END, threads=1, timeout=PEER
         return dict(error=f"peer run exceeded {timeout} s")
     if r.returncode != 0 or not out.exists():
         sig = f" (signal {-r.returncode})" if r.returncode < 0 else ""
-        return dict(error=f"peer run exit {r.returncode}{sig}: {_tail(r.stderr)}")
+        return dict(error=f"peer run exit {r.returncode}{sig}: {tail_of(r.stderr)}")
     d = json.loads(out.read_text())
     s = froude_scale()
     bad = check_inside(d, PEER_A, PEER_A / ratio)

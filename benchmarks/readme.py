@@ -215,14 +215,14 @@ def render_schemes(d: dict) -> str:
 
 
 def render_answer(d: dict) -> str:
-    """What the engine says about the paper's +25% (`mps.answer_file.render`)."""
-    from mps.answer_file import render
+    """What the engine says about the paper's +25% (`benchmarks.answer.render`)."""
+    from benchmarks.answer import render
     return render(d)
 
 
 def render_sensitivity(d: dict) -> str:
     """The ratio against the gauged sections and the pond level (results/sensitivity.json)."""
-    from mps.answer_file import render_sensitivity as r
+    from benchmarks.answer import render_sensitivity as r
     return r(d)
 
 

@@ -71,8 +71,6 @@ def build_parser(external: bool = True) -> Parser:
         p.set_defaults(func=functools.partial(run_scene, entry, views))
     from mps.cli import sweep
     sweep.add_parser(sub)
-    from mps import answer_file
-    answer_file.add_parser(sub)         # python -m mps answer (issue 28)
     if external:
         add_external_commands(sub)
     return ap

@@ -2,15 +2,14 @@
 references (Student's t table, a hand-computed interval, a fit of noise-free data from a
 known law), the fit's refusals, and the README block rendered from it."""
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mps import answer_file as A
+from benchmarks import answer as A
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCHEMA_TOP = {"paper", "form", "rows", "class_l0", "finest_l0", "extrapolated",
               "single_run_raw_ge_1_25", "second_method", "source", "created_utc"}
 SCHEMA_ROW = {"l0", "K_pond", "K_no_pond", "ratio_mean", "ratio_sd", "ratio_lo", "ratio_hi",

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mps.scenes.weir import SECTIONS as WEIR_SECTIONS   # the paper's inflow and crest sections
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 LADDER = RESULTS / "ladder"
@@ -48,8 +50,8 @@ FORM_KEYS = ("smoothed", "raw_count", "raw_velocity")
 #: the smoothed hydrographs, which the raw crossings give back) and the worker's facts
 DROP = ("energy", "hydrograph", "worker")
 #: the sensitivity study's sections [m] and l0
-INFLOW_SECTIONS = (4.0, 4.5, 4.87)
-CREST_SECTIONS = (5.98, 6.02, 6.06)
+INFLOW_SECTIONS = (WEIR_SECTIONS[0], 4.5, 4.87)
+CREST_SECTIONS = (5.98, WEIR_SECTIONS[1], 6.06)
 SENSITIVITY_L0 = 0.02
 
 
@@ -399,14 +401,14 @@ def sensitivity(members, pond_level_members=(), l0=SENSITIVITY_L0) -> dict:
                     ratio_mean=st["mean"], ratio_sd=st["sd"], ratio_lo=st["lo"],
                     ratio_hi=st["hi"])
 
-    rows = [row("inflow section [m]", x, recs, x, 6.02) for x in INFLOW_SECTIONS]
-    rows += [row("crest section [m]", x, recs, 4.0, x) for x in CREST_SECTIONS]
-    rows.append(row("pond level [m above the bed at the weir]", 0.2, recs, 4.0, 6.02))
+    rows = [row("inflow section [m]", x, recs, x, WEIR_SECTIONS[1]) for x in INFLOW_SECTIONS]
+    rows += [row("crest section [m]", x, recs, WEIR_SECTIONS[0], x) for x in CREST_SECTIONS]
+    rows.append(row("pond level [m above the bed at the weir]", 0.2, recs, *WEIR_SECTIONS))
     note = ("every row is read from the same members (the ladder's own, each gauging all "
             "six sections)")
     if abs(l0 - SENSITIVITY_L0) < 1e-12:
         rows.append(row("pond level [m above the bed at the weir]", round(0.2 - l0, 12),
-                        low, 4.0, 6.02))
+                        low, *WEIR_SECTIONS))
         note = ("every row but the last is read from the same members (the ladder's own, "
                 "each gauging all six sections); the last from members with the pond "
                 "filled one l0 below the crest")
@@ -715,7 +717,7 @@ def _cli(args) -> int:
 
 def main(argv=None) -> int:
     import argparse
-    ap = argparse.ArgumentParser(prog="python -m mps.answer_file")
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.answer")
     sub = ap.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = ap.parse_args(["answer"] + list(sys.argv[1:] if argv is None else argv))

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from mps.physics.kinds import DUMMY, FLUID, WALL
+from mps.physics.kinds import DUMMY, WALL
 from mps.scenes.weir import weir_surge
 
 LADDER = (0.04, 0.025, 0.02, 0.0125, 0.01, 0.00625)
@@ -93,7 +93,6 @@ def test_water_and_walls_share_the_lattice_and_never_overlap(scene):
     l0 = scene.l0
     k = scene.pos / l0 - 0.5
     assert np.allclose(k, np.round(k), atol=1e-6)
-    fluid = scene.kind == FLUID
     keys = {tuple(v) for v in np.round(k).astype(int)}
     assert len(keys) == scene.n
 

@@ -14,7 +14,7 @@ import pytest
 from benchmarks import peer_weir as PW
 from benchmarks.peers import ensure_peer
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(os.environ.get("MPS_PEER_VENV", ROOT / "runs" / "peer-venv"))
 
 
