@@ -165,6 +165,9 @@ def forms_block(extra, inflow=None, outflow=None) -> dict:
     """The summary's fields of every form: {"form": the default, "forms": {form: {label,
     why, peak_q_in, t_peak_in, peak_q_weir, t_peak_weir, peak_ratio}}} ({} for a run
     without the two sections)."""
+    inflow, outflow = gauged_sections(extra, inflow, outflow)
+    if inflow == outflow:                         # one section: no ratio to read
+        return {}
     try:
         pk = form_peaks(extra, inflow, outflow)
     except ValueError:

@@ -114,7 +114,7 @@ def test_form_peaks_reads_each_form_and_labels_none_the_papers(path):
 def test_the_summary_block_names_every_form_with_its_label_and_reason(path):
     from mps.driver.hydrograph import forms_block
     ex = gauge_run(depths())
-    assert forms_block(ex) == {}                  # no 4.0 / 6.02 m sections: no block
+    assert forms_block(ex) == {}                  # one section: no ratio, no block
     ex2 = dict(ex, q_sections=np.array([4.0, 6.02]),
                **{k: np.vstack([ex[k], ex[k]]) for k in
                   ("q_count", "q_velocity", "q_count_smooth")})
