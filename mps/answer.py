@@ -240,14 +240,14 @@ def robust(answer: dict) -> str:
     parts, above = [], []
     for r in answer["rows"]:
         m, lo, hi = r["pond_effect_mean"], r["pond_effect_lo"], r["pond_effect_hi"]
-        if m is None:
-            parts.append(f"l0 = {r['l0']:g} m: not measured")
-            above.append(False)
+        if m is None:                   # a rung whose no-pond members have not landed
+            parts.append(f"l0 = {r['l0']:g} m: not measured yet")
             continue
         parts.append(f"l0 = {r['l0']:g} m: {m:+.2f} m\u00b2/s [{lo:+.2f}, {hi:+.2f}]")
         above.append(lo is not None and lo > 0)
-    head = ("the pond raises the weir's peak against no pond at every l0"
-            if all(above) else "the pond does not raise the weir's peak at every l0")
+    where = "every l0" if len(above) == len(answer["rows"]) else "every l0 measured"
+    head = (f"the pond raises the weir's peak against no pond at {where}"
+            if above and all(above) else f"the pond does not raise the weir's peak at {where}")
     return f"{head} (90 % intervals; weir peak with pond minus without): {'; '.join(parts)}."
 
 
