@@ -11,9 +11,10 @@ it):
 - ``mps/``: the engine, which the lessons use, *without* ``mps/course/solutions.py`` (the
   grader's oracle); where a lesson needs a solved stage it uses the engine's own function
   (`mps.course.engine_stages`);
-- ``benchmarks/schemes.py`` (lesson 06d uses it) and the two result caches the lessons read,
-  ``results/convergence.json`` and ``results/pond-slope.json`` (simulation outputs: they
-  hold no exercise's answer);
+- ``benchmarks/schemes.py`` (lesson 06d uses it) and the results the lessons read,
+  ``results/convergence.json``, ``results/pond-slope.json``, ``results/answer.json``,
+  ``results/hydrographs.json`` and ``results/schemes.json`` (simulation outputs: they hold
+  no exercise's answer);
 - ``requirements.txt`` and a README saying what the folder is.
 
 Not written: ``tests/`` (the grader: its oracles, ``alternatives/`` -- correct solutions --,
@@ -37,7 +38,11 @@ LESSONS = ROOT / "lessons"
 FILES = [("benchmarks/__init__.py", "benchmarks/__init__.py"),
          ("benchmarks/schemes.py", "benchmarks/schemes.py"),
          ("results/convergence.json", "results/convergence.json"),
-         ("results/pond-slope.json", "results/pond-slope.json")]
+         ("results/pond-slope.json", "results/pond-slope.json"),
+         # the one answer (lessons 00, 08, 08b, 09: mps.answer) and lesson 08b's hydrographs
+         ("results/answer.json", "results/answer.json"),
+         ("results/hydrographs.json", "results/hydrographs.json"),
+         ("results/schemes.json", "results/schemes.json")]
 #: never in the edition (relative to the repository): the grader's oracle
 WITHHELD = ("mps/course/solutions.py",)
 #: requirement lines the students do not need (the grader's, the dashboard's browser tests)

@@ -112,7 +112,8 @@ def test_edition_holds_the_lessons_stubs_and_engine_and_no_grader(edition):
     assert not list(edition.rglob("tests")) and not list(edition.rglob("alternatives"))
     assert not list(edition.rglob("mutants")) and not list(edition.rglob("mistakes.py"))
     assert sorted(p.name for p in (edition / "results").iterdir()) == \
-        ["convergence.json", "pond-slope.json"]
+        ["answer.json", "convergence.json", "hydrographs.json", "pond-slope.json",
+         "schemes.json"]
     assert "-e ." not in (edition / "requirements.txt").read_text().split()
 
 
