@@ -92,6 +92,11 @@ def add_scene_flags(p: argparse.ArgumentParser, entry) -> None:
                        f"no {o.flag_name.replace('-', ' ')}")
             continue
         rng = o.range_text()
+        if o.type is tuple:                        # a list of numbers
+            g.add_argument(flag, dest=o.name, type=float, nargs="+", default=None,
+                           metavar=o.flag_name.upper().replace("-", "_"),
+                           help=_esc(f"{o.help}; each in {rng}; default: {default}"))
+            continue
         g.add_argument(flag, dest=o.name, type=o.type, default=None, choices=o.choices,
                        metavar=None if o.choices else o.flag_name.upper().replace("-", "_"),
                        help=_esc(f"{o.help}; {rng + '; ' if rng else ''}default: {default}"))

@@ -61,6 +61,17 @@ class SceneOption:
         ``ValueError`` naming the parameter and its allowed range."""
         if value is None and self.default is None:
             return None
+        if self.type is tuple:                     # a list of numbers, each in range
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+                raise ValueError(f"{self.name}={value!r} must be a list of numbers in "
+                                 f"{self.range_text()}")
+            items = list(value)
+            if not items:
+                raise ValueError(f"{self.name}=[] must list at least one number in "
+                                 f"{self.range_text()}")
+            return tuple(check_range(self.name, v, -math.inf if self.lo is None else self.lo,
+                                     math.inf if self.hi is None else self.hi)
+                         for v in items)
         if self.choices is not None:
             if value not in self.choices:
                 raise ValueError(f"{self.name}={value!r} is not known; {self.name} must be "

@@ -395,11 +395,19 @@ GAP_OPT = SceneOption("gap", None, "seconds between surges (with --surges 2 or 3
                       lo_open=True, hi=100.0, default_text=f"{TRAIN_GAP:g} s")
 SLIT_OPT = SceneOption("slit_height", 0.0, "opening at the foot of the weir [m] (0: solid "
                        "weir)", lo=0.0, hi=100.0)
+SECTIONS_OPT = SceneOption("sections", None, "x of the gauged sections [m] (the ratio is read "
+                           "at 4.0 and 6.02 m when both are among them)", type=tuple,
+                           lo=0.0, lo_open=True, hi=1000.0,
+                           default_text="4.0 and 6.02 m, the paper's")
+POND_LEVEL_OPT = SceneOption("pond_level", None, "the pond's surface above the bed at the weir "
+                             "[m] (one surge only)", lo=0.0, lo_open=True, hi=100.0,
+                             default_text="the crest")
 
 
 def weir_scene(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool | None = None,
                x_end: float | None = None, surges: int = 1, gap: float | None = None,
-               slit_height: float = 0.0, **params):
+               slit_height: float = 0.0, sections=None, pond_level: float | None = None,
+               **params):
     """The paper's scene with one surge (`weir_surge`, pond filled unless ``pond=False``)
     or, with ``surges`` 2 or 3, a surge train ``gap`` seconds apart (`surge_train`, no
     pre-filled pond).  Refuses what would be silently ignored: ``gap`` with one surge,
@@ -409,6 +417,13 @@ def weir_scene(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool | None 
     if pond is not None and not isinstance(pond, bool):
         raise ValueError(f"pond={pond!r} must be True or False")
     common = dict(l0=l0, slope_deg=slope_deg, x_end=x_end, slit_height=slit_height, **params)
+    if sections is not None:
+        common["sections"] = tuple(SECTIONS_OPT.check(sections))
+    if pond_level is not None:
+        if surges != 1:
+            raise ValueError(f"pond_level={pond_level:g} m needs one surge (a train starts "
+                             f"with no pond); drop pond_level or set surges=1")
+        common["pond_level"] = POND_LEVEL_OPT.check(pond_level)
     if surges == 1:
         if gap is not None:
             raise ValueError(f"gap={gap:g} s is the time between surges and needs surges=2 "
@@ -431,7 +446,8 @@ def weir_t_end(options: dict) -> float:
 #: the weir for the scene registry (`mps.scenes.registry`)
 SCENES = (
     SceneEntry("weir", "the paper's surge over a weir (hydrographs, snapshots)", weir_scene,
-               options=(SLOPE_OPT, POND_OPT, X_END_OPT, SURGES_OPT, GAP_OPT, SLIT_OPT),
+               options=(SLOPE_OPT, POND_OPT, X_END_OPT, SURGES_OPT, GAP_OPT, SLIT_OPT,
+                        SECTIONS_OPT, POND_LEVEL_OPT),
                t_end=weir_t_end,
                t_end_text="3 s; with --surges, 3 s past the last",
                param_defaults=dict(l0=f"{PAPER_L0:g} m, the paper's",
