@@ -46,8 +46,10 @@ def engine_water(l0, pond, index=0, seed=0, jitter=1e-6, t_end=3.0):
     """(fluid positions (N, 2), scene info) of this engine's member ``index``."""
     from mps.ensemble.member import MemberSpec, build
     from mps.physics.kinds import FLUID
-    spec = MemberSpec("weir_surge", dict(l0=l0, pond=pond, adaptive_dt=True), t_end, index,
-                      seed, jitter)
+    from mps.run import named_spec
+    run = named_spec("weir_surge", dict(l0=l0, pond=pond, adaptive_dt=True), t_end=t_end,
+                     count=index + 1, seed=seed, jitter=jitter)
+    spec = MemberSpec(run=run, index=index)
     sc = build(spec)
     return sc.pos[sc.kind == FLUID].copy(), sc.info
 

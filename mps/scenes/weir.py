@@ -93,7 +93,7 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
                weir_thickness: float = 0.1, end_wall_height: float = 0.6,
                block=((0.5, 0.4), (1.5, 0.2)), x_end: float | None = None,
                sections=SECTIONS, dt: float = PAPER_DT, surges=(), slit_height: float = 0.0,
-               pond_level: float | None = None, **params):
+               pond_level: float | None = None, min_cells: int = MIN_CELLS, **params):
     """Build the weir scene (see the module docstring).  Extra keywords go to `Params`.
 
     ``block`` is a list of (length, height) parts laid one after another from x = 0
@@ -161,7 +161,8 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
     if pond_level is None:
         pond_level = weir_height
     pond_level = check_range("pond_level", pond_level, 0.0, weir_height)
-    _check_resolved(l0, weir_height - slit_height if weir_height > 0 else None, block)
+    _check_resolved(l0, weir_height - slit_height if weir_height > 0 else None, block,
+                    min_cells)
 
     p = Params(l0=l0, dt=dt, **params)
     if p.source == "mixed" and not p.adaptive_dt and block and l0 <= MIXED_FIXED_DT_L0:
@@ -237,22 +238,25 @@ def weir_surge(l0: float = PAPER_L0, slope_deg: float = 10.0, pond: bool = True,
                           later_blocks=later)
 
 
-def _check_resolved(l0, weir_h, block):
+def _check_resolved(l0, weir_h, block, min_cells=MIN_CELLS):
     """Refuse an l0 that leaves the weir's height or a part of the block fewer than
-    `MIN_CELLS` particles across (ValueError naming l0 and the smallest such feature)."""
+    ``min_cells`` particles across (ValueError naming l0 and the smallest such feature).
+    ``min_cells=1`` is for a scene that means a one-particle layer (a hard case)."""
+    if isinstance(min_cells, bool) or not isinstance(min_cells, int) or min_cells < 1:
+        raise ValueError(f"min_cells={min_cells!r} must be a whole number >= 1")
     feats = [] if weir_h is None else [("the weir's height", weir_h)]
     for k, (a, b) in enumerate(block or ()):
         feats += [(f"block part {k + 1}'s length", a), (f"block part {k + 1}'s height", b)]
     worst = None
     for name, size in feats:
         n = len(lattice_centres(0.0, size, l0))
-        if n < MIN_CELLS and (worst is None or size < worst[1]):
+        if n < min_cells and (worst is None or size < worst[1]):
             worst = (name, size, n)
     if worst:
         name, size, n = worst
         raise ValueError(f"l0={l0:g} m does not resolve {name} ({size:g} m: {n} particle"
-                         f"{'s' if n != 1 else ''} across, at least {MIN_CELLS} needed); "
-                         f"l0 must be below {size / (MIN_CELLS - 0.5):g} m")
+                         f"{'s' if n != 1 else ''} across, at least {min_cells} needed); "
+                         f"l0 must be below {size / (min_cells - 0.5):g} m")
 
 
 def _pond_particles(l0, theta, weir_x, level, block_pos):

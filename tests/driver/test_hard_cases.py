@@ -36,8 +36,9 @@ def stable_or_stopped(scheme, scene, t_end, **kw):
 @schemes
 def test_thin_supercritical_layer_is_detected_and_warned(scheme):
     # one particle deep on a 30 degree bed: every particle is free surface, P = 0 everywhere
+    # (min_cells=1: the scene means the one-particle layer the weir scene otherwise refuses)
     scene = weir_surge(l0=0.04, slope_deg=30, pond=False, weir_height=0.0,
-                       block=((2.0, 0.04),), x_end=7.0, **SCHEMES[scheme])
+                       block=((2.0, 0.04),), x_end=7.0, min_cells=1, **SCHEMES[scheme])
     with pytest.warns(RuntimeWarning, match="every fluid particle is free surface"):
         r = run(scene, 0.5, backend="numba")
     assert r.meta["status"] == "ok" and r.meta["warnings"]
