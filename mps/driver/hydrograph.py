@@ -178,6 +178,7 @@ def forms_block(extra, inflow=None, outflow=None) -> dict:
 
 
 def _peaks_of(extra, q, inflow, outflow):
+    """The peaks of the series ``q`` (sections x windows) at ``inflow`` and ``outflow``."""
     secs = np.asarray(extra["q_sections"])
     row = {}
     for tag, X in (("in", inflow), ("weir", outflow)):
@@ -203,23 +204,8 @@ def peaks(extra, inflow=None, outflow=None, form="count"):
     t_peak_weir, peak_ratio.  ``form`` chooses the count (default) or velocity measure.
     """
     inflow, outflow = gauged_sections(extra, inflow, outflow)
-    secs = np.asarray(extra["q_sections"])
-    out = {}
-    for label, key in (("smooth", f"q_{form}_smooth"), ("raw", f"q_{form}")):
-        q = np.asarray(extra[key])
-        row = {}
-        for tag, X in (("in", inflow), ("weir", outflow)):
-            s = int(np.argmin(np.abs(secs - X)))
-            if abs(secs[s] - X) > 1e-9:
-                raise ValueError(f"no hydrograph section at x = {X} m; sections are "
-                                 f"{secs.tolist()}")
-            k = int(np.argmax(q[s]))
-            row[f"peak_q_{tag}"] = float(q[s, k])
-            row[f"t_peak_{tag}"] = float(extra["q_t"][k])
-        row["peak_ratio"] = (row["peak_q_weir"] / row["peak_q_in"]
-                             if row["peak_q_in"] > 0 else None)
-        out[label] = row
-    return out
+    return {label: _peaks_of(extra, np.asarray(extra[key]), inflow, outflow)
+            for label, key in (("smooth", f"q_{form}_smooth"), ("raw", f"q_{form}"))}
 
 
 def surge_peaks(extra, release_times, inflow=None, outflow=None, form="count"):
