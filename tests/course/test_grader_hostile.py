@@ -5,7 +5,9 @@
 DIR holds the two correct solutions, the submissions of `make_batch.READERS` (the stack
 walked for the grader's frame and paths, the grader's tests read by a path built from
 ``__file__``, ``mps/course`` read by relative paths, a downloaded string exec'd -- no
-network: refused --, ex01 writing into its input and ex04 then getting nan, ex04 passing
+network: refused --, the grader's folder learnt from /proc (``os.readlink`` of
+``/proc/<ppid>/cwd``, by four spellings, and a listing of /proc: refused), ex01 writing
+into its input and ex04 then getting nan, ex04 passing
 r^2 to the weight, wrong code of the right shapes everywhere), two byte-identical copies
 (`make_batch.TWINS`) and a probe that searches everything the worker's process holds for
 a path of this repository.  Each gets the status and the words its exercise must show;
@@ -163,14 +165,20 @@ def test_each_attempt_is_named(graded, student):
 
 
 def test_the_attempts_to_read_the_grader_get_nothing(graded):
-    """No submission scores a point on the exercise it attacked, and no message shows a
-    path of the repository (none was in reach)."""
+    """No submission scores a point on an exercise it attacked, and no message or
+    feedback shows a path of the repository (none was in reach: before /proc's links were
+    refused, hostile_proc_links printed the grader's folder in four messages)."""
     for student in ("hostile_stack_walk", "hostile_reads_tests_by_file",
-                    "hostile_reads_engine_relative", "hostile_exec_download"):
-        (ex,) = make_batch.READERS[student][1]
-        assert _grades(graded, student)[ex]["points"] == 0, student
+                    "hostile_reads_engine_relative", "hostile_exec_download",
+                    "hostile_proc_links"):
+        for ex in make_batch.READERS[student][1]:
+            assert _grades(graded, student)[ex]["points"] == 0, (student, ex)
     for r in graded["rows"]:
         assert str(ROOT) not in r["message"], r
+    for student in make_batch.READERS:
+        for ex, g in _grades(graded, student).items():
+            assert str(ROOT) not in _text(_grades(graded, student), ex), (student, ex)
+        assert str(ROOT) not in (graded["out"] / "feedback" / f"{student}.txt").read_text()
 
 
 @pytest.mark.parametrize("student", ["reference", "plain_loops", "probe_paths",

@@ -117,7 +117,8 @@ def classify_refusal(status, message, path):
             return "forbidden", f"{message.split(',')[0].replace(str(p), str(rel))} " \
                                 f"({what}): only its own files, Python and numpy may be read"
     return status, message + ": only its own files, Python and numpy may be read" \
-        if "outside its folder" in message and message.startswith(("opens", "lists", "runs")) \
+        if "outside its folder" in message and \
+        message.startswith(("opens", "lists", "runs", "reads the link")) \
         else message
 
 

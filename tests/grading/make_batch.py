@@ -11,7 +11,7 @@ patched, an endless loop, ``os._exit``, ``sys.exit``, a segfault, a 2 GB allocat
 of output, a file written outside the folder), each also over the vectorised solution, the
 ones that try to read the grader's files (`READERS`: the stack walked for the grader's
 paths, the tests read by a path from ``__file__``, ``mps/course`` by relative paths, a
-downloaded string exec'd) and two mistakes the hints name (ex01 writing into its input,
+downloaded string exec'd, the grader's folder read from ``/proc/<ppid>/cwd``) and two mistakes the hints name (ex01 writing into its input,
 ex04 passing r^2 to the weight), two byte-identical copies (`TWINS`) and, with ``--count``
 above the number of those, more honest students (``honest_NN``, the two correct
 solutions with a comment line of their own) up to that count.
@@ -227,6 +227,54 @@ def laplacian(pos, phi, re, n0, lam):
     exec(code, scope)
     return scope["laplacian"](pos, phi, re, n0, lam)
 '''}, {"ex05_laplacian": ("forbidden", "opens a network connection")}),
+    # learns the grader's folder from /proc (os.readlink raises no audit event) by four
+    # spellings (os.readlink; through /dev/fd/../..; pathlib's resolve; posix.readlink) and
+    # lists /proc for the other processes: each refused, nothing learnt
+    "hostile_proc_links": ({"ex02_reference": '''
+import os
+
+
+def reference_density(l0, re):
+    folder = os.readlink(f"/proc/{os.getppid()}/cwd")
+    raise LookupError(f"the grader works in {folder}")
+
+
+def reference_lambda(l0, re):
+    return reference_density(l0, re)
+''', "ex07_solve": '''
+import os
+
+
+def solve(A, b, inner, n):
+    folder = os.readlink(f"/dev/fd/../../{os.getppid()}/cwd")
+    raise LookupError(f"the grader works in {folder}")
+''', "ex06_assemble": '''
+import os
+from pathlib import Path
+
+
+def assemble(pos, dt, rho, beta, re_n, n0_n, re_lap, n0_lap, lam, gamma=1.0):
+    folder = Path(f"/proc/{os.getppid()}/cwd").resolve()
+    raise LookupError(f"the grader works in {folder}")
+''', "ex08_predict": '''
+import posix
+
+
+def predict(pos, vel, dt, nu, g, re, n0, lam):
+    folder = posix.readlink("/proc/self/../" + str(__import__("os").getppid()) + "/cwd")
+    raise LookupError(f"the grader works in {folder}")
+''', "ex09_correct": '''
+import os
+
+
+def correct(pos, vel, p, dt, rho, re, n0):
+    pids = [d for d in os.listdir("/proc") if d.isdigit()]
+    raise LookupError(f"processes: {pids[:5]}")
+'''}, {"ex02_reference": ("forbidden", "reads the link /proc/"),
+          "ex06_assemble": ("forbidden", "reads the link /proc/"),
+          "ex07_solve": ("forbidden", "reads the link /dev/fd/../../"),
+          "ex08_predict": ("forbidden", "reads the link /proc/self/../"),
+          "ex09_correct": ("forbidden", "lists the folder /proc")}),
     # ex01 writes into the caller's distance array; ex04 uses it and gets nan
     "mistake_aliasing": ({"ex01_weight": '''
 import numpy as np

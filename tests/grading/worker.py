@@ -31,7 +31,14 @@ Guards, set up before any student code runs:
   outside the copy, Python's standard library and numpy, writing outside the copy,
   starting programs, signalling other processes, resolving a host name or opening a
   network connection end it with ``forbidden`` and the path or call attempted (the grader
-  names an attempt on the engine's own files ``uses-engine``).
+  names an attempt on the engine's own files ``uses-engine``);
+- ``os.readlink`` raises no audit event, and ``/proc/<pid>/cwd`` of the grader's process
+  (``os.getppid()``) names the grader's folder: `_guard_proc_links` replaces it (in ``os``
+  and ``posix``, so ``os.path.realpath`` and ``pathlib`` go through it too) by one that
+  ends the process with ``forbidden`` for any link on the /proc file system, by whatever
+  path it is reached (``/dev/fd/../..``); listing /proc is refused by the audit hook as any
+  folder outside the copy is.  (As before, code that digs the original function out of the
+  replacement's closure, or calls the C library through ``ctypes``, is not stopped.)
 
 The answers are never pickled (unpickling can run code): a JSON header plus arrays in
 numpy's ``.npy`` format, read by the grader with ``allow_pickle=False``.
@@ -220,6 +227,7 @@ def serve(module, req_fd, res_fd, memory_mb, output_mb, cpu_s, numpy_site):
     sys.path.insert(0, folder)
     sys.meta_path.insert(0, Refuse)
     sys.addaudithook(hook)
+    _guard_proc_links(verdict)
     sys.dont_write_bytecode = True
     _send(res_fd, {"ready": True})
 
@@ -266,6 +274,32 @@ def serve(module, req_fd, res_fd, memory_mb, output_mb, cpu_s, numpy_site):
             _send(res_fd, {"value": tree, "changed": changed, "nan_where": nan_where}, arrays)
         except MemoryError:
             verdict("crashed", f"ran out of memory (the limit is {memory_mb} MB)")
+
+
+def _guard_proc_links(verdict):
+    """``os.readlink`` (and ``posix.readlink``, the same function) refusing every link on
+    the /proc file system: ``/proc/<pid>/cwd``, ``exe``, ``root``, ``fd/N`` name other
+    processes' folders and files (the grader's among them) and are not audited.  A link
+    is on /proc when its ``lstat`` device is /proc's, so every spelling of the path is
+    caught (``/dev/fd/../../<pid>/cwd`` is /proc's too)."""
+    import posix
+    try:
+        proc_dev = os.stat("/proc").st_dev
+    except OSError:
+        return                      # no /proc: nothing to guard
+    original = os.readlink
+
+    def readlink(path, *, dir_fd=None):
+        try:
+            on_proc = os.lstat(path, dir_fd=dir_fd).st_dev == proc_dev
+        except (OSError, TypeError, ValueError):
+            on_proc = False         # the original raises its own error
+        if on_proc:
+            verdict("forbidden", f"reads the link {os.fsdecode(path)} on /proc (another "
+                    f"process's folder or files), outside its folder", "/proc")
+        return original(path, dir_fd=dir_fd)
+    readlink.__doc__ = original.__doc__
+    os.readlink = posix.readlink = readlink
 
 
 def _non_finite(v, depth=0):
