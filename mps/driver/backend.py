@@ -14,7 +14,8 @@ cancellation).  ``run(scene, t_end, backend=...)`` takes either a backend's name
     back on when the step goes wrong.
 ``prepare(scene, params)`` (optional)
     called once by ``run`` before the first step (and before the clock of the run starts:
-    its time is ``meta["compile_seconds"]``), with the scene and the run's parameters.  A
+    its time and the first step's are ``meta["compile_seconds"]``, since numba compiles
+    lazily in the first step), with the scene and the run's parameters.  A
     backend built for its scene already (``NumbaBackend(scene, params, consts)``) may
     leave it out; `mps.physics.step.NumpyBackend` has it, so ``NumpyBackend(solver="dense")``
     can be handed to ``run`` unbuilt.

@@ -39,6 +39,14 @@ class Recorder:
         self.wall0 = time.perf_counter()
         self.particle_steps = 0
 
+    def first_step_done(self):
+        """The first step is over: its time (from the run's clock start) is added to
+        ``compile_seconds``, which holds building the stepper.  numba compiles each kernel
+        at its first call, so the first step of a cold run is nearly all compiling:
+        ``meta["compile_seconds"]`` is building the stepper plus the first step, and the
+        first step's part of it is also inside ``wall_seconds``."""
+        self.compile_seconds += time.perf_counter() - self.wall0
+
     def record(self, t, info, state):
         """One sample: the step's diagnostics and every gauge at ``state``."""
         self.times.append(t)

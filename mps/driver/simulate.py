@@ -282,6 +282,8 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
             warnings.warn(text, RuntimeWarning, stacklevel=2)
         # 5 the output: gauges, snapshots, progress
         rec.record(t, (dt,) + tuple(info), state)
+        if k == 1:
+            rec.first_step_done()     # numba compiles lazily, in the first step
         if t >= next_snap - 1e-9:
             rec.snapshot(t, state)
             next_snap += snapshot_interval
