@@ -5,18 +5,24 @@
     python -m lessons.timings 08 06a       # only these lessons (the others keep their rows)
     python -m lessons.timings --readme     # only re-render the README from timings.json
     python -m lessons.timings --cold       # lesson 00 on an empty numba cache (first run)
+    python -m lessons.timings --table      # print the per-lesson table (ideas, runtime,
+                                           # CPU, check cells and what each checks)
 
-Each notebook runs with nbclient in its own folder, as `tests/course/test_notebooks.py` runs it
+Each notebook runs with nbclient in its own folder, as `tests/course/test_release.py` runs it
 (`app.timings.notebook_times` does the running and the clock).  Run it with a warm numba
-cache (any earlier run of the lessons or `python -m mps warm` leaves one): the first run on
+cache (any earlier run of the lessons leaves one): the first run on
 a fresh machine also compiles the fast path.  ``--cold`` measures that: the lessons named
 (default 00) run with ``NUMBA_CACHE_DIR`` pointed at a new, empty folder, so numba compiles
 every kernel as a fresh checkout does; the records go under ``"cold"`` in the results
 file, and lesson 00 prints its own.
 
-The results file records, for every lesson, the seconds, whether it ran without an error,
-when (UTC), and the machine's core count and 1-minute load average at its start: the times
-of a shared machine depend on what else runs.  `tests/course/test_lesson_timings.py` checks that
+The results file records, for every lesson, the seconds, the kernel's CPU seconds (user +
+system, `resource.getrusage` of the finished kernel process: what a loaded machine changes
+least), whether it ran without an error, when (UTC), and the machine's core count and
+1-minute load average at its start: the times of a shared machine depend on what else runs.
+``--table`` prints, from that file, the README's ideas column and the notebooks' cells
+tagged ``check`` (each described by its leading ``# check:`` comment, or its first assert),
+the per-lesson table in markdown.  `tests/course/test_lesson_timings.py` checks that
 the README's runtime column is what this module renders from the file, so no runtime in the
 README is typed by hand.
 """
@@ -26,6 +32,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import socket
 import sys
 import tempfile
@@ -67,15 +74,25 @@ def measure(paths, log=print, on_record=None) -> dict:
         load = os.getloadavg()[0]
         utc = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
         rows = []
+        cpu0 = _children_cpu()
         notebook_times(rows, [path])
+        cpu = _children_cpu() - cpu0            # the kernel, reaped when the run ends
         _, seconds, _, note = rows[0]
         out[lesson_id(path)] = dict(seconds=round(float(seconds), 1), ok=not note,
+                                    cpu_seconds=round(cpu, 1),
                                     note=note, utc=utc, load=round(load, 1),
                                     cores=os.cpu_count(), host=socket.gethostname())
-        log(f"{lesson_id(path):4s} {float(seconds):6.1f} s  load {load:4.1f}  {note}")
+        log(f"{lesson_id(path):4s} {float(seconds):6.1f} s  CPU {cpu:6.1f} s  load "
+            f"{load:4.1f}  {note}")
         if on_record is not None:
             on_record(lesson_id(path), out[lesson_id(path)])
     return out
+
+
+def _children_cpu() -> float:
+    """User + system CPU seconds of this process's finished, reaped children."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def load(path=RESULTS) -> dict:
@@ -100,15 +117,21 @@ def note_line(data) -> str:
     loads = [r["load"] for r in recs]
     cores = sorted({r["cores"] for r in recs})
     over = sorted(k for k, r in data["lessons"].items() if r["ok"] and r["seconds"] > PROMISE_S)
+    total = sum(r["seconds"] for r in recs if r["ok"])
+    cpus = [r.get("cpu_seconds") for r in recs]
+    cpu_text = (f" (the kernels' CPU time {sum(cpus):.0f} s)" if None not in cpus else "")
     cold = data.get("cold") or {}
     cold_text = ("; on an empty numba cache (`--cold`, a fresh machine's first run): " + ", ".join(
-        f"{k} {r['seconds']:.0f} s ({r['utc']} UTC, load {r['load']:.0f})"
+        f"{k} {r['seconds']:.0f} s"
+        + (f", CPU {r['cpu_seconds']:.0f} s" if r.get("cpu_seconds") is not None else "")
+        + f" ({r['utc']} UTC, load {r['load']:.0f})"
         for k, r in sorted(cold.items()) if r.get("ok"))) if cold else ""
     return (f" measured by `python -m lessons.timings` (lessons/timings.json), {days[0]} to "
             f"{days[-1]} UTC, on {'/'.join(map(str, cores))} cores at a 1-minute load "
             f"average of {min(loads):.0f}–{max(loads):.0f} at the start of a lesson (a shared "
             f"machine: other jobs were running); over {PROMISE_S:.0f} s: "
-            f"{', '.join(over) if over else 'none'}{cold_text}. ")
+            f"{', '.join(over) if over else 'none'}; all lessons {total:.0f} s"
+            f"{cpu_text}{cold_text}. ")
 
 
 def render_readme(text: str, data: dict) -> str:
@@ -134,6 +157,70 @@ def render_readme(text: str, data: dict) -> str:
     return NOTE.sub(lambda m: m.group(1) + note_line(data) + m.group(3), text)
 
 
+def checks_of(path: Path) -> list[str]:
+    """What each cell tagged ``check`` of the notebook checks: its leading comment lines
+    (``# check: ...``, the word "check:" dropped), or, without one, its first assert."""
+    import ast
+    out = []
+    for c in json.loads(Path(path).read_text())["cells"]:
+        if "check" not in c.get("metadata", {}).get("tags", []):
+            continue
+        lines = "".join(c["source"]).splitlines()
+        said = []
+        for line in lines:
+            if not line.lstrip().startswith("#"):
+                break
+            said.append(line.lstrip()[1:].strip())
+        text = " ".join(said)
+        text = re.sub(r"^check( \([^)]*\))?:\s*", "", text)
+        if not text:
+            first = next((n for n in ast.walk(ast.parse("\n".join(lines)))
+                          if isinstance(n, ast.Assert)), None)
+            text = f"`{ast.unparse(first.test)}`" if first is not None else "(no assert)"
+        out.append(text)
+    return out
+
+
+def ideas_of(text: str) -> dict:
+    """{lesson id: its ideas} from the README's per-lesson table."""
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in text.split("## Per lesson", 1)[-1].splitlines() if line.startswith("| ")]
+    if not rows:
+        return {}
+    col = next((k for k, c in enumerate(rows[0]) if c.startswith("ideas")), None)
+    return {} if col is None else {r[0]: r[col] for r in rows[1:] if len(r) > col}
+
+
+def table(data: dict, readme_text: str) -> str:
+    """The per-lesson table (markdown): ideas, runtime (wall, and the load at its start),
+    the kernel's CPU time, the check cells and what each checks; a total row; the cold
+    first run below it."""
+    ideas = ideas_of(readme_text)
+    head = ["lesson", "ideas", "runtime", "CPU", "checks", "what each check cell checks"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    wall = cpu = 0.0
+    for path in notebooks():
+        k = lesson_id(path)
+        rec = data["lessons"].get(k)
+        checks = checks_of(path)
+        run = cell(rec) + (f" (load {rec['load']:.0f})" if rec and rec["ok"] else "")
+        c = rec.get("cpu_seconds") if rec else None
+        wall += rec["seconds"] if rec and rec["ok"] else 0.0
+        cpu += c or 0.0
+        what = "; ".join(f"({j + 1}) {t}" for j, t in enumerate(checks)).replace("|", "\\|")
+        lines.append(f"| {k} | {ideas.get(k, '')} | {run} | "
+                     f"{'—' if c is None else f'{c:.0f} s'} | {len(checks)} | {what} |")
+    lines.append(f"| all | | {wall:.0f} s | {cpu:.0f} s | | |")
+    cold = data.get("cold") or {}
+    for k, r in sorted(cold.items()):
+        c = r.get("cpu_seconds")
+        lines.append("")
+        lines.append(f"Lesson {k} on an empty numba cache (`--cold`): {r['seconds']:.0f} s"
+                     + (f", CPU {c:.0f} s" if c is not None else "")
+                     + f" ({r['utc']} UTC, load {r['load']:.0f}).")
+    return "\n".join(lines)
+
+
 def save(data, path=RESULTS):
     Path(path).write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
@@ -147,8 +234,14 @@ def main(argv=None) -> int:
     ap.add_argument("--cold", action="store_true",
                     help="run the lessons (default: 00) on an empty numba cache, as on a fresh "
                          "machine; kept under 'cold' in lessons/timings.json")
+    ap.add_argument("--table", action="store_true",
+                    help="only print the per-lesson table (ideas, runtime, CPU, check cells and "
+                         "what each checks) from lessons/timings.json and the notebooks")
     a = ap.parse_args(argv)
     data = load()
+    if a.table:
+        print(table(data, README.read_text(encoding="utf-8")))
+        return 0
     if a.cold and not a.readme:
         try:
             paths = notebooks(a.lessons or ["00"])
@@ -180,11 +273,12 @@ def main(argv=None) -> int:
             save(data)
         measure(paths, log=lambda line: print(line, flush=True), on_record=keep)
     README.write_text(render_readme(README.read_text(), data))
-    print(f"\n{'lesson':6s} {'seconds':>8s}  load  UTC")
+    print(f"\n{'lesson':6s} {'seconds':>8s} {'CPU s':>7s}  load  UTC")
     for k in sorted(data["lessons"]):
         r = data["lessons"][k]
-        print(f"{k:6s} {r['seconds']:8.1f}  {r['load']:4.1f}  {r['utc']}"
-              + ("" if r["ok"] else f"  {r['note']}"))
+        c = r.get("cpu_seconds")
+        print(f"{k:6s} {r['seconds']:8.1f} {'' if c is None else f'{c:7.1f}':>7s}  "
+              f"{r['load']:4.1f}  {r['utc']}" + ("" if r["ok"] else f"  {r['note']}"))
     return 0
 
 
