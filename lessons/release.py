@@ -5,9 +5,10 @@
 writes into the folder OUT (which must not exist yet, or be empty; ``--force`` replaces
 it):
 
-- ``lessons/``: the fourteen notebooks with their outputs cleared, the lessons' README, and
-  ``lessons/exercises/`` with the exercise stubs (they raise NotImplementedError) and their
-  README;
+- ``lessons/``: every notebook with its outputs cleared, the lessons' README, the lessons'
+  measured runtimes ``lessons/timings.json`` (lesson 00 prints the cold first-run time from
+  it), and ``lessons/exercises/`` with the exercise stubs (they raise NotImplementedError)
+  and their README;
 - ``mps/``: the engine, which the lessons use, *without* ``mps/course/solutions.py`` (the
   grader's oracle); where a lesson needs a solved stage it uses the engine's own function
   (`mps.course.engine_stages`);
@@ -20,8 +21,8 @@ it):
 Not written: ``tests/`` (the grader: its oracles, ``alternatives/`` -- correct solutions --,
 ``mutants/``, ``mistakes.py``), ``mps/course/solutions.py``, the other results, the
 dashboard (``app/``).  The teacher keeps the repository (the grader); the folder OUT goes to
-the students.  ``tests/course/test_release.py`` builds an edition, runs lessons in it with the
-stubs, and searches it for the body of every solution function.
+the students.  ``tests/course/test_release.py`` builds an edition, runs every lesson in it
+with the stubs, and searches it for the body of every solution function.
 """
 from __future__ import annotations
 
@@ -42,7 +43,9 @@ FILES = [("benchmarks/__init__.py", "benchmarks/__init__.py"),
          # the one answer (lessons 00, 08, 08b, 09: mps.answer) and lesson 08b's hydrographs
          ("results/answer.json", "results/answer.json"),
          ("results/hydrographs.json", "results/hydrographs.json"),
-         ("results/schemes.json", "results/schemes.json")]
+         ("results/schemes.json", "results/schemes.json"),
+         # the runtimes lesson 00 prints (python -m lessons.timings; no exercise's answer)
+         ("lessons/timings.json", "lessons/timings.json")]
 #: never in the edition (relative to the repository): the grader's oracle
 WITHHELD = ("mps/course/solutions.py",)
 #: requirement lines the students do not need (the grader's, the dashboard's browser tests)

@@ -2,7 +2,7 @@
 
 A claim the text makes about a number or a trend (``the error halves with dt``, ``the ratio is above 1``)
 is printed by a cell and asserted by a short *check cell*: a code cell tagged ``check`` in its
-metadata (``"metadata": {"tags": ["check"]}``).  ``tests/course/test_notebooks.py`` runs the lessons, so a change
+metadata (``"metadata": {"tags": ["check"]}``).  ``tests/course/test_release.py`` runs the lessons, so a change
 of the engine that makes a sentence wrong fails CI there; this file states the structure: every lesson
 has check cells, and every check cell really checks (it asserts something, and stays short enough to read).
 """

@@ -1,10 +1,13 @@
-"""Every notebook runs top to bottom (lessons and the dashboard's entry).
+"""The lessons are stored without outputs; the notebook runner's poll.
 
-The kernel's working directory is the notebook's own folder, as when a student opens it
-in Jupyter.  How long each lesson takes is not a test (a loaded machine is slower than a
-quiet one): `python -m lessons.timings` measures and prints it (and writes the lessons'
-README column, lessons/timings.json), `python -m app.timings` with the pages.  The only
-limit here is a hang guard.
+Every lesson runs top to bottom in the student edition, with the stubs
+(`tests/course/test_release.py`), the kernel's working directory the notebook's own folder,
+as when a student opens it in Jupyter; it is not run a second time here in the repository
+(that run checked nothing the edition's does not: same engine and notebooks, minus the
+oracle).  The dashboard's notebook runs in tests/app/test_dashboard.py.  How long each
+lesson takes is not a test (a loaded machine is slower than a quiet one):
+`python -m lessons.timings` measures and prints it (and writes the lessons' README column,
+lessons/timings.json), `python -m app.timings` with the pages.
 """
 from __future__ import annotations
 
@@ -14,24 +17,24 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 LESSONS = sorted((ROOT / "lessons").glob("[0-9][0-9]*_*.ipynb"))
-#: a lesson's cells run for 5-60 s on the development machine; 10 min per cell means
-#: something hangs, not that the machine is busy  # hang guard
-CELL_TIMEOUT_S = 600
 
 
 @pytest.mark.parametrize("path", LESSONS, ids=[p.name for p in LESSONS])
-def test_lesson_runs(path):
+def test_lesson_is_stored_without_outputs(path):
     import nbformat
-    from app.nbrun import NotebookRunner
     nb = nbformat.read(path, as_version=4)
-    assert not any(c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
-        f"{path.name} is committed with outputs; clear them"
-    client = NotebookRunner(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",  # hang guard
-                            resources={"metadata": {"path": str(path.parent)}})
-    client.execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
-              if o.get("output_type") == "error"]
-    assert not errors, f"{path.name}: {errors[0].get('ename')}: {errors[0].get('evalue')}"
+    assert not any(c.get("outputs") or c.get("execution_count") for c in nb.cells
+                   if c.cell_type == "code"), f"{path.name} is committed with outputs; clear them"
+
+
+def test_every_lesson_runs_in_the_edition():
+    """The run of every lesson is test_release.py's: its list is all of them."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("test_release_list",
+                                                  Path(__file__).with_name("test_release.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.RUN_IN_EDITION == [p.stem for p in LESSONS]
 
 
 def test_there_are_lessons():

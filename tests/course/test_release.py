@@ -9,13 +9,15 @@ holds no solution, and that the lessons run in it with the stubs.
   notebook code cell of the edition, normalised by ``ast.unparse`` (so that another
   indentation or comment does not hide it): none may appear, neither as the body of a
   function there nor inside a longer text.
-- The lessons that use a solved stage or the student's own files (02, 03, 04, 05, 06a,
-  06b, 07b: the ones that imported `mps.course.solutions` before) run top to bottom in the
-  edition with the stubs, the engine imported from the edition (a first cell checks it);
-  lesson 02 also runs with a student's own (correct) files in its exercises folder.  The
-  other seven lessons use the engine only (no `mps.course`, except lesson 08's cached
-  ensembles, which the edition ships) and are run in the repository by test_notebooks.py;
-  running them here too would double the suite's ~96 s of lessons.
+- Every lesson runs top to bottom in the edition with the stubs, the engine imported from
+  the edition (a first cell checks it, and that `mps.course.solutions` is not there), with
+  the results files the edition carries (lessons 00, 06d, 08, 08b, 09 read them); lesson 02
+  also runs with a student's own (correct) files in its exercises folder.  This is the
+  only place the lessons are executed: a run in the repository would check nothing more
+  (the edition's engine and notebooks are the repository's, minus the oracle), so
+  test_notebooks.py only checks that they are stored without outputs.  All lessons share
+  one edition, and its numba cache starts from the repository's (`_warm_cache`), so the
+  compile is not paid again here when the repository's cache is warm.
 """
 from __future__ import annotations
 
@@ -34,9 +36,10 @@ sys.path.insert(0, str(ROOT))
 from lessons import release  # noqa: E402
 
 GRADING = ROOT / "tests" / "grading"
-RUN_IN_EDITION = ["02_weight", "03_number_density", "04_gradient", "05_laplacian",
-                  "06a_ppe_derived", "06b_spd_cg_boundaries", "07b_your_engine_on_the_weir"]
-CELL_TIMEOUT_S = 600   # hang guard, as in test_notebooks.py
+#: every lesson, run only here (in the edition), not a second time in the checkout
+RUN_IN_EDITION = sorted(p.stem for p in (ROOT / "lessons").glob("[0-9][0-9]*_*.ipynb"))
+#: a lesson's cells run for 5-60 s; 10 min per cell means something hangs, not a busy machine
+CELL_TIMEOUT_S = 600   # hang guard
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +49,8 @@ def edition(tmp_path_factory):
                           capture_output=True, text=True, timeout=300)   # hang guard
     assert proc.returncode == 0, proc.stderr
     assert "student edition:" in proc.stdout
+    assert not list(out.rglob("*.nb[ic]"))          # the edition ships no numba cache
+    _warm_cache(out)
     return out
 
 
@@ -115,6 +120,8 @@ def test_edition_holds_the_lessons_stubs_and_engine_and_no_grader(edition):
         ["answer.json", "convergence.json", "hydrographs.json", "pond-slope.json",
          "schemes.json"]
     assert "-e ." not in (edition / "requirements.txt").read_text().split()
+    assert (edition / "lessons" / "timings.json").read_bytes() == \
+        (ROOT / "lessons" / "timings.json").read_bytes()      # lesson 00 prints from it
 
 
 def test_no_solution_body_anywhere_in_the_edition(edition):
@@ -175,11 +182,29 @@ def _run_notebook(path: Path, edition: Path):
     return nb
 
 
+def _warm_cache(edition: Path) -> int:
+    """Copy the repository's numba cache files (``mps/**/__pycache__/*.nbi, *.nbc``) to the
+    same places in ``edition``; returns how many.  numba keys an entry by the source file's
+    size and modification time and the function's bytecode, not by its folder, and the
+    release copies the sources with their times, so a warm repository gives a warm
+    edition; a stale or missing entry is compiled afresh, as in any checkout.  (The edition
+    itself ships no cache: the release leaves these files out.)"""
+    n = 0
+    for f in (ROOT / "mps").rglob("__pycache__/*.nb[ic]"):
+        dst = edition / f.relative_to(ROOT)
+        if dst.parent.parent.is_dir():
+            dst.parent.mkdir(exist_ok=True)
+            shutil.copy2(f, dst)
+            n += 1
+    return n
+
+
 @pytest.fixture
 def edition_path(edition, monkeypatch):
-    """The kernel imports from the edition (as a student starts Jupyter in it)."""
+    """The kernel imports from the edition (as a student starts Jupyter in it), with numba's
+    cache beside the edition's own sources (in-tree, as a student's)."""
     monkeypatch.setenv("PYTHONPATH", str(edition))
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(edition.parent / "numba-cache"))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     return edition
 
 
