@@ -106,6 +106,32 @@ def hydrograph_arrays(sections, count, vel_int, time_in, l0, window=WINDOW):
             "q_crossings": count, "q_window": np.array(window)}
 
 
+def arrays_from_raw(raw: dict, l0: float, gauged=None) -> dict:
+    """`hydrograph_arrays`' series again from what a member record keeps of them
+    (`mps.ensemble.member.form_record`'s ``raw``: the window, the sections, the net
+    crossings and the raw velocity form per window), so every form at every gauged section
+    is read from a stored member without a rerun.  ``gauged``: the (inflow, outflow) pair
+    of the ratio (the scene's ``info["gauged"]``), kept as ``q_gauged``."""
+    window = float(raw["window"])
+    count = np.asarray(raw["crossings"], dtype=float)
+    q_count = count * (l0 * l0) / window
+    q_vel = np.asarray(raw["velocity"], dtype=float)
+    if count.ndim != 2 or q_vel.shape != count.shape or len(raw["sections"]) != len(count):
+        raise ValueError("raw: crossings and velocity must be (sections x windows) arrays of "
+                         f"the same shape, one row per section; got {count.shape}, "
+                         f"{q_vel.shape}, {len(raw['sections'])} sections")
+    k = max(1, int(round(SMOOTH / window)))
+    out = {"q_t": (np.arange(count.shape[1]) + 0.5) * window,
+           "q_sections": np.asarray(raw["sections"], dtype=float),
+           "q_count": q_count, "q_velocity": q_vel,
+           "q_count_smooth": moving_average(q_count, k),
+           "q_velocity_smooth": moving_average(q_vel, k),
+           "q_crossings": count.astype(np.int64), "q_window": np.array(window)}
+    if gauged is not None:
+        out["q_gauged"] = np.asarray(gauged, dtype=float)
+    return out
+
+
 def moving_average(a, k: int):
     """Centred moving average over ``k`` samples along the last axis (edges: the mean of
     the samples that exist, so a constant stays constant)."""
