@@ -101,7 +101,14 @@ def same_member(saved, spec) -> bool:
             saved = MemberSpec.from_legacy(saved, count=spec.run.count).to_dict()
         except (KeyError, TypeError, ValueError):
             return False
-    return saved == spec.to_dict()
+    return _as_stored(saved) == _as_stored(spec.to_dict())
+
+
+def _as_stored(d):
+    """``d`` as a member file holds it (JSON: tuples become lists), so a spec read back
+    from its file compares equal to the spec that wrote it (a tuple option such as the
+    weir's ``sections`` included)."""
+    return json.loads(json.dumps(d, sort_keys=True))
 
 
 def load_done(out, specs):
