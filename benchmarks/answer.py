@@ -196,12 +196,18 @@ def peer_failures(folder) -> list:
 
 
 def load_members(folder) -> list:
-    """[(spec dict, record, commit)] of every member file in ``folder``."""
+    """[(view, record, commit)] of every member file in ``folder``: ``view`` is
+    ``{"scene_kwargs": options, "index": i, "stored": the file's spec}``, the options
+    (``l0``, ``pond``, ``pond_level``, ...) read the same from a record written before the
+    run spec and from one written after (`mps.ensemble.records.scene_options`)."""
+    from mps.ensemble.records import scene_options
     folder = Path(folder)
     out = []
     for f in sorted(folder.glob("*.json")) if folder.is_dir() else ():
         d = json.loads(f.read_text(encoding="utf-8"))
-        out.append((d["spec"], d["record"], d.get("commit")))
+        kw = scene_options(d["spec"])
+        out.append((dict(scene_kwargs=kw, index=kw["index"], stored=d["spec"]), d["record"],
+                    d.get("commit")))
     return out
 
 
@@ -501,14 +507,15 @@ def build(ladder=LADDER, results=RESULTS, *, seed=0) -> tuple:
 
 
 def convergence_table(ladder=LADDER) -> dict | None:
-    """results/ladder/convergence.json: the sweep's own table (`mps.sweep.convergence`, the
-    format of results/convergence.json, which the README's convergence block and the
-    lessons read; lesson 08's check cell pins that file's rows, so the ladder's table is
-    written beside it until the lessons move to it) from the ladder's complete rungs:
-    every member of both ensembles landed (K of `benchmarks.ladder.RUNGS`).  None while no
-    rung is complete."""
+    """results/convergence.json: the sweep's own table (`mps.sweep.convergence`, which the
+    README's convergence block and the lessons read) from the ladder's complete rungs:
+    every member of both ensembles landed (K of `benchmarks.ladder.RUNGS`).  It replaces
+    the earlier sweep's table (l0 = 0.04, 0.03, 0.02, 0.015 m, cut with the old lattice
+    rule, so not the paper's geometry at 0.03 and 0.015 m).  None while no rung is
+    complete."""
     from benchmarks.ladder import RUNGS, SCENE_KWARGS, SEED, T_END
-    from mps.ensemble.member import JITTER, MemberSpec
+    from mps.ensemble.member import JITTER
+    from mps.ensemble.records import member_spec
     from mps.output.provenance import provenance
     from mps.sweep import convergence
     members = load_members(Path(ladder) / "members")
@@ -522,7 +529,7 @@ def convergence_table(ladder=LADDER) -> dict | None:
                                                 m[0]["index"]))
     if not keep:
         return None
-    specs = [MemberSpec.from_dict(sp) for sp, _, _ in keep]
+    specs = [member_spec(sp["stored"]) for sp, _, _ in keep]
     table = convergence(specs, [r for _, r, _ in keep], seed=SEED, jitter=JITTER)
     commits = sorted({c for *_, c in keep if c})
     l0s = " ".join(f"{l0:g}" for l0 in want)
@@ -558,8 +565,8 @@ def write(results=RESULTS, ladder=LADDER) -> list:
     answer, sens = build(ladder, results)
     paths = [write_json(os.path.join(results, "answer.json"), answer)]
     conv = convergence_table(ladder)
-    if conv is not None:     # beside results/convergence.json, which lesson 08 still pins
-        paths.append(write_json(os.path.join(ladder, "convergence.json"), conv))
+    if conv is not None:
+        paths.append(write_json(os.path.join(results, "convergence.json"), conv))
     wp = weir_peer_file(answer, results)
     if wp is not None:
         paths.append(write_json(os.path.join(results, "weir-peer.json"), wp))

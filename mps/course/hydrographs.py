@@ -34,22 +34,25 @@ DIGITS = 5
 
 def _records(folder) -> dict:
     """{(l0, pond, index): (spec, record)} of the member records in ``folder``."""
+    from mps.ensemble.records import member_spec, scene_options
     out = {}
     for f in sorted(Path(folder).glob("*.json")):
         d = json.loads(f.read_text(encoding="utf-8"))
-        sp = d["spec"]
-        kw = sp["scene_kwargs"]
-        out[float(kw["l0"]), bool(kw["pond"]), int(sp["index"])] = (sp, d["record"], d)
+        kw = scene_options(d["spec"])
+        if kw.get("pond_level") is not None:
+            continue                      # the pond-level sensitivity's members: not the ladder's
+        m = member_spec(d["spec"])
+        out[float(kw["l0"]), bool(kw["pond"]), m.index] = (m, d["record"], d)
     return out
 
 
-def member_hydrographs(spec: dict, rec: dict) -> dict:
+def member_hydrographs(spec, rec: dict) -> dict:
     """One member: status, the peaks of both forms (smooth and raw; count and velocity)
     and both hydrographs (raw count, smoothed count) at the inflow and crest sections,
     rounded to 5 digits, read from its record's raw series."""
     from mps.driver.hydrograph import arrays_from_raw, peaks
     from mps.scenes.weir import SECTIONS
-    l0 = float(spec["scene_kwargs"]["l0"])
+    l0 = float(spec.run.params_dict["l0"])
     ex = arrays_from_raw(rec["raw"], l0, gauged=SECTIONS)
     pk = {"count": peaks(ex, form="count"), "velocity": peaks(ex, form="velocity")}
     stored = rec.get("forms", {}).get("smoothed")
@@ -58,7 +61,7 @@ def member_hydrographs(spec: dict, rec: dict) -> dict:
         off = {k: (stored[k], got[k]) for k in stored
                if stored[k] is not None and abs(stored[k] - got[k]) > 1e-12 * max(1, abs(stored[k]))}
         if off:
-            raise ValueError(f"member {spec['tag']} {spec['index']}: its raw series give "
+            raise ValueError(f"member {spec.tag} {spec.index}: its raw series give "
                              f"other smoothed peaks than it stored: {off}")
     secs = [float(v) for v in ex["q_sections"]]
     rows = [secs.index(float(SECTIONS[0])), secs.index(float(SECTIONS[1]))]
@@ -66,7 +69,7 @@ def member_hydrographs(spec: dict, rec: dict) -> dict:
     def series(key):
         return {tag: [round(float(v), DIGITS) for v in ex[key][s]]
                 for tag, s in zip(("in", "weir"), rows)}
-    return {"l0": l0, "index": int(spec["index"]), "status": rec.get("status", "ok"),
+    return {"l0": l0, "index": int(spec.index), "status": rec.get("status", "ok"),
             "peaks": pk, "t": [round(float(v), DIGITS) for v in ex["q_t"]],
             "window": float(ex["q_window"]), "raw": series("q_count"),
             "smooth": series("q_count_smooth"),
@@ -87,10 +90,15 @@ def build(folder=MEMBERS_DIR, l0s=L0S, members=MEMBERS) -> dict:
             sp, rec, d = recs[key]
             first = first or (sp, d)
             runs.append(member_hydrographs(sp, rec))
-    sp, d = first
-    kw = {k: v for k, v in sp["scene_kwargs"].items() if k not in ("l0", "pond")}
-    return {"scene": sp["scene"], "scene_kwargs": kw, "t_end": sp["t_end"],
-            "seed": sp["seed"], "jitter": sp["jitter"], "members": members,
+    m, d = first
+    if m.run.scene != "weir":
+        raise ValueError(f"{folder}: members of scene {m.run.scene!r}; the hydrographs are the "
+                         "weir scene's (weir_surge)")
+    kw = dict(m.run.params_dict, **m.run.options_dict)
+    kw = {k: list(v) if isinstance(v, tuple) else v for k, v in kw.items()
+          if k not in ("l0", "pond")}
+    return {"scene": "weir_surge", "scene_kwargs": kw, "t_end": m.run.t_end,
+            "seed": m.run.seed, "jitter": m.run.jitter, "members": members,
             "l0s": [float(v) for v in l0s], "commit": d.get("commit"),
             "source": "results/ladder/members (the convergence ladder's pond members; their "
                       "raw 0.02 s series read back, nothing rerun)",

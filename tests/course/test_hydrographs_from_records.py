@@ -16,6 +16,7 @@ import pytest
 
 from mps.course import hydrographs
 from mps.driver.hydrograph import arrays_from_raw, form_peaks
+from mps.ensemble.records import scene_options
 from mps.scenes.weir import SECTIONS
 from tests.driver.test_hydrograph_forms import L0, N_WIN, depths, gauge_run
 
@@ -48,7 +49,7 @@ def test_every_ladder_record_gives_back_its_stored_smoothed_peaks():
     for f in files:
         d = json.loads(f.read_text())
         rec = d["record"]
-        ex = arrays_from_raw(rec["raw"], d["spec"]["scene_kwargs"]["l0"], gauged=SECTIONS)
+        ex = arrays_from_raw(rec["raw"], scene_options(d["spec"])["l0"], gauged=SECTIONS)
         got = form_peaks(ex)
         for form in ("smoothed", "raw_count"):
             for k, v in rec["forms"][form].items():
