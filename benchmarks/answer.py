@@ -697,7 +697,7 @@ def render_sensitivity_table(s: dict) -> str:
 # ----------------------------------------------------------------------------------------
 def add_parser(sub):
     p = sub.add_parser("answer", help="results/answer.json: what the engine says about the "
-                       "paper's +25% (from the ladder's records)",
+                       "paper's +25%% (from the ladder's records)",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--collect", nargs="+", metavar="DIR", default=(),
                    help="first copy the finished members of these sweep folders into "
