@@ -47,3 +47,27 @@ def artifacts_dir():
     d = os.environ.get("MPS_ARTIFACTS", os.path.join(os.getcwd(), "test-artifacts"))
     os.makedirs(d, exist_ok=True)
     return d
+
+
+#: the frame interval of the shared class-scene runs [s]: the dashboard's
+#: (`app.dashboard.SNAPSHOT_INTERVAL`), so a shared run is what a dashboard click computes
+CLASS_RUN_FRAMES = 0.05
+
+
+@pytest.fixture(scope="session")
+def class_run():
+    """``class_run(t_end)``: one short run of the class scene as every view starts on it
+    (`mps.scenes.weir.class_scene`, 10 degrees, pond on; numba when installed, frames every
+    `CLASS_RUN_FRAMES` s), computed once per session for each ``t_end`` [s].  The Result
+    is shared between tests: read it, never change it."""
+    from mps.driver.simulate import numba_available, run
+    from mps.scenes.weir import class_scene
+    backend = "numba" if numba_available() else "numpy"
+    runs = {}
+
+    def get(t_end):
+        if t_end not in runs:
+            runs[t_end] = run(class_scene(10.0, True), t_end, backend=backend,
+                              snapshot_interval=CLASS_RUN_FRAMES)
+        return runs[t_end]
+    return get

@@ -15,7 +15,6 @@ from app import dashboard
 from app.dashboard import RunSpec, run_spec
 from app.web import build as web_build
 from mps.driver.hydrograph import peaks
-from mps.driver.simulate import run
 from mps.scenes.weir import class_dt, class_scene
 
 SLOPE, POND = 10.0, True
@@ -63,10 +62,9 @@ def test_the_dashboard_page_starts_on_the_class_scene(tmp_path):
     assert RunSpec(dt=0.001).normalized() != RunSpec()   # the Advanced menu's change
 
 
-def test_one_short_run_of_each_view_gives_the_same_answer(tmp_path):
+def test_one_short_run_of_each_view_gives_the_same_answer(tmp_path, class_run):
     backend = dashboard.default_backend()
-    ref = run(class_scene(slope_deg=SLOPE, pond=POND), T_SHORT, backend=backend,
-              snapshot_interval=dashboard.SNAPSHOT_INTERVAL)
+    ref = class_run(T_SHORT)       # class_scene(SLOPE, POND) on it, dashboard.SNAPSHOT_INTERVAL
     ref_peaks = peaks(ref.extra)
     assert ref.meta["steps"] > 0
 
