@@ -44,10 +44,12 @@ POLL_S = 0.25
 
 # ----------------------------------------------------------------------------------------
 # the member, in a worker process
-def dashboard_member(spec, folder: str) -> dict:
+def dashboard_member(spec, folder: str, scene=None) -> dict:
     """`mps.ensemble.member.run_member` with its progress written to ``folder/<index>.json``
     and stopped by a file ``folder/cancel``; member 0 keeps its `Result` (the animation).
-    A cancelled member returns status 'cancelled' (its exception is not sent back)."""
+    ``scene``: the run's scene as the dashboard built it (the member perturbs a copy; None:
+    the member builds it).  A cancelled member returns status 'cancelled' (its exception
+    is not sent back)."""
     folder = Path(folder)
     prog = folder / f"{spec.index}.json"
     flag = folder / "cancel"
@@ -60,7 +62,7 @@ def dashboard_member(spec, folder: str) -> dict:
 
     try:
         return run_member(spec, progress=progress, cancel=flag.exists,
-                          keep_result=spec.index == 0)
+                          keep_result=spec.index == 0, scene=scene)
     except Cancelled as e:
         return dict(index=spec.index, seed=spec.seed, jitter=spec.jitter, tag=spec.tag,
                     status="cancelled", message=str(e))
@@ -81,8 +83,10 @@ def _simulated(folder: Path, specs, done: set) -> float:
     return total
 
 
-def run_members(specs, *, workers: int, backend: str, progress=None, cancel=None):
-    """The members' records (`dashboard_member`), in order.
+def run_members(specs, *, workers: int, backend: str, progress=None, cancel=None,
+                scene=None):
+    """The members' records (`dashboard_member`), in order; ``scene``: the run's scene,
+    built once here and sent to every member (None: each member builds it).
 
     ``progress(t, t_total, done, wall)``: t simulated seconds summed over the members of
     t_total = K x t_end, ``done`` members finished, ``wall`` seconds since the start.
@@ -112,7 +116,8 @@ def run_members(specs, *, workers: int, backend: str, progress=None, cancel=None
     watcher.start()
     try:
         recs = execute(specs, workers=workers, backend=backend, on_result=landed,
-                       fn=functools.partial(dashboard_member, folder=str(folder)))
+                       fn=functools.partial(dashboard_member, folder=str(folder),
+                                            scene=scene))
     finally:
         stop.set()
         watcher.join()

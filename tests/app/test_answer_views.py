@@ -34,7 +34,7 @@ def result():
 
 def test_dashboard_class_run_states_its_own_ensemble_beside_the_answer(result):
     a = A.load()
-    got = dash._answer_html(dash.RunSpec(ensemble=4), result)
+    got = dash.answer_html(dash.RunSpec(ensemble=4), result)
     assert "data-class-run='1'" in got
     assert _text(got) == A.sentence(a, result.meta["ensemble"])
     assert _text(got).startswith("class scene, l0 = 0.04 m: ratio 1.35 \u00b1 0.13 (4 runs) \u00b7 ")
@@ -45,7 +45,7 @@ def test_dashboard_class_run_states_its_own_ensemble_beside_the_answer(result):
                                   dash.RunSpec(resolution="fine"),
                                   dash.RunSpec(scheme="hs")])
 def test_dashboard_other_runs_show_the_answer_file_s_class_row(result, spec):
-    got = dash._answer_html(spec, result)
+    got = dash.answer_html(spec, result)
     assert "data-class-run='0'" in got
     assert _text(got) == A.sentence(A.load())
 

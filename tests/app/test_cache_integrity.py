@@ -23,6 +23,7 @@ import pytest
 
 from app import cache as cache_mod
 from app import dashboard as dash_mod
+from app import dashboard_figures as dash_figures
 from app import ensemble as ens
 from app.cache import ResultCache
 from mps.driver.hydrograph import peaks
@@ -34,7 +35,7 @@ HANG_S = 300           # hang guard of a dashboard run
 
 
 def _key(spec):
-    return dash_mod._key_and_description(spec, spec.scene(), dash_mod.default_backend())
+    return dash_mod.key_and_description(spec, spec.scene(), dash_mod.default_backend())
 
 
 def _two_members(result):
@@ -53,14 +54,17 @@ def _two_members(result):
 
 
 @pytest.fixture(scope="module")
-def entries(tmp_path_factory):
-    """Bytes of good entries: 'single' (pond), 'no_pond' and 'ensemble' (pond, 2 runs)."""
+def entries(tmp_path_factory, class_run):
+    """Bytes of good entries: 'single' (pond: tests/conftest.py's ``class_run``, what the
+    dashboard computes for it), 'no_pond' and 'ensemble' (pond, 2 runs)."""
     folder = tmp_path_factory.mktemp("good")
     c = ResultCache(folder)
     out = {}
     pond, no_pond = dash_mod.RunSpec(t_end=T_RUN), dash_mod.RunSpec(t_end=T_RUN, pond=False)
-    result, how = dash_mod.run_spec(pond, c)
-    assert how == "computed" and peaks(result.extra)["smooth"]["peak_q_in"] > 0
+    result = class_run(T_RUN)
+    assert peaks(result.extra)["smooth"]["peak_q_in"] > 0
+    key, desc = _key(pond)
+    c.put(key, result, desc)
     out["single"] = (_key(pond)[0], c.path(_key(pond)[0]).read_bytes())
     dash_mod.run_spec(no_pond, c)
     out["no_pond"] = (_key(no_pond)[0], c.path(_key(no_pond)[0]).read_bytes())
@@ -236,7 +240,7 @@ def test_entry_that_crashes_the_drawing_is_moved_aside(tmp_path, entries, monkey
         if result.meta.get("cache_entry") is not None:
             raise IndexError("index 1173 is out of bounds")
         return real(result, *a, **k)
-    monkeypatch.setattr(dash_mod, "FrameRenderer", crashing)
+    monkeypatch.setattr(dash_figures, "FrameRenderer", crashing)   # what the page draws with
     d = dash_mod.build(cache_folder=tmp_path, t_end=T_RUN, runs=1)
     d.start()
     assert d.wait(HANG_S)

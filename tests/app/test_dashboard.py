@@ -34,7 +34,6 @@ from mps.errors import Cancelled
 from mps.driver.hydrograph import peaks
 from mps.output.result import Result
 from mps.scenes.weir import class_scene
-from mps.driver.simulate import run
 
 ROOT = Path(__file__).resolve().parents[2]
 T_SHORT = 1.5
@@ -43,11 +42,11 @@ HANG_S = 300
 
 
 @pytest.fixture(scope="module")
-def engine_run():
+def engine_run(class_run):
     """The engine's own result for what the dashboard runs by default: the class scene,
-    pond on, 10 degrees, at the dashboard's default dt (the paper's 0.001 s), t_end 1.5 s."""
-    return run(dash_mod.RunSpec().scene(), T_SHORT, backend=dash_mod.default_backend(),
-               snapshot_interval=dash_mod.SNAPSHOT_INTERVAL)
+    pond on, 10 degrees, by its own step rule, t_end 1.5 s (tests/conftest.py's
+    ``class_run``, shared with tests/app/test_cache_integrity.py)."""
+    return class_run(T_SHORT)
 
 
 def _data_value(html_text, cls):
@@ -392,7 +391,7 @@ def _spec(slope=10.0):
 
 def _entry(spec, cache):
     """(key, entry path) of ``spec``'s run in ``cache``."""
-    key, _ = dash_mod._key_and_description(spec, spec.scene(), dash_mod.default_backend())
+    key, _ = dash_mod.key_and_description(spec, spec.scene(), dash_mod.default_backend())
     return key, cache.path(key)
 
 
@@ -557,8 +556,8 @@ def test_estimates_and_time_left_are_clipped():
     assert cache_mod.clip_seconds(float("inf")) == cache_mod.ESTIMATE_MAX_S
     assert cache_mod.clip_seconds(1e308) == cache_mod.ESTIMATE_MAX_S
     assert cache_mod.clip_seconds("x") == 0.0
-    assert dash_mod._duration(1e308) == "6.0 h or more"
-    assert dash_mod._duration(-5) == "0 s"
+    assert dash_mod.duration_text(1e308) == "6.0 h or more"
+    assert dash_mod.duration_text(-5) == "0 s"
 
 
 def test_progress_with_garbage_numbers_shows_no_nonsense(tmp_path):
@@ -747,26 +746,25 @@ def test_readout_says_mean_sd_and_the_number_of_runs():
     stats = ensemble_stats(members, seed=0, jitter=1e-6)
     want = f"ratio {np.mean(ratios):.2f} ± {np.std(ratios, ddof=1):.2f} (4 runs)"
     assert want == "ratio 1.43 ± 0.03 (4 runs)"          # the issue's format
-    text = _text(dash_mod._readout_html(stats))
+    text = _text(dash_mod.readout_html(stats))
     assert want in text
-    assert _data_value(dash_mod._readout_html(stats), "mps-peak-ratio") == np.mean(ratios)
+    assert _data_value(dash_mod.readout_html(stats), "mps-peak-ratio") == np.mean(ratios)
     # a member that did not finish is reported, not hidden
     members[2] = dict(index=2, seed=0, status="unstable", message="run unstable at t=2.1 s",
                       **{k: None for k in ens_mod.PEAK_KEYS})
     stats = ensemble_stats(members, seed=0, jitter=1e-6)
-    assert "(3 of 4 runs)" in _text(dash_mod._readout_html(stats))
+    assert "(3 of 4 runs)" in _text(dash_mod.readout_html(stats))
     assert "run 2: unstable: run unstable at t=2.1 s" in ens_mod.failures_text(stats)
     # one run: no ± at all
     one = ensemble_stats(members[:1], seed=0, jitter=0.0)
-    assert "ratio 1.40 (1 run)" in _text(dash_mod._readout_html(one))
+    assert "ratio 1.40 (1 run)" in _text(dash_mod.readout_html(one))
 
 
 @pytest.fixture(scope="module")
-def tiny_run():
+def tiny_run(class_run):
     """A real short class-scene run: run 0 of the made-up ensembles (its snapshots and
-    hydrograph arrays are what the dashboard draws)."""
-    return run(RunSpec(t_end=T_TINY).scene(), T_TINY, backend=dash_mod.default_backend(),
-               snapshot_interval=dash_mod.SNAPSHOT_INTERVAL)
+    hydrograph arrays are what the dashboard draws); tests/conftest.py's ``class_run``."""
+    return class_run(T_TINY)
 
 
 def fake_members(tiny_run, calls, status=None):
@@ -866,7 +864,7 @@ def test_a_failed_member_is_reported_and_a_lost_one_not_cached(tmp_path, tiny_ru
     assert d.wait(HANG_S) and "mps-done" in d.status.value
     assert "(3 of 4 runs)" in _text(d.readout_html.value)
     assert "run 2: unstable: run unstable at t=0.2 s" in d.message.value
-    assert d.cache.has(*dash_mod._key_and_description(d.spec(), d.spec().scene(),
+    assert d.cache.has(*dash_mod.key_and_description(d.spec(), d.spec().scene(),
                                                       d.backend))   # deterministic: kept
     # a member whose worker died is reported and the ensemble is not cached
     monkeypatch.setattr(ens_mod, "execute", fake_members(
@@ -876,7 +874,7 @@ def test_a_failed_member_is_reported_and_a_lost_one_not_cached(tmp_path, tiny_ru
     assert d.wait(HANG_S) and "mps-done" in d.status.value
     assert "run 1: failed: its worker process died" in d.message.value
     assert "Not stored in the cache" in d.message.value
-    assert not d.cache.has(*dash_mod._key_and_description(d.spec(), d.spec().scene(),
+    assert not d.cache.has(*dash_mod.key_and_description(d.spec(), d.spec().scene(),
                                                           d.backend))
     # run 0 (the animated one) unstable: the run is reported unstable, with its frames
     monkeypatch.setattr(ens_mod, "execute", fake_members(
@@ -899,7 +897,7 @@ def test_the_scheme_menu_offers_the_schemes_by_name_and_changes_the_run(tmp_path
         for field, value in changes.items():
             assert getattr(params, field) == value, (name, field)
         assert all(m.run.changes_dict == changes for m in spec.members())     # every member
-        key, desc = dash_mod._key_and_description(spec, spec.scene(), d.backend)
+        key, desc = dash_mod.key_and_description(spec, spec.scene(), d.backend)
         assert desc["dashboard"]["scheme"] == name
         keys.add(key)
         assert (name in spec.label()) == (name != "textbook")
