@@ -96,6 +96,32 @@ def steps_needed(t_end: float, params) -> int:
     return int(math.ceil(t_end / params.dt - 1e-9))
 
 
+#: most steps of one run at a fixed dt the engine takes (`mps.driver.simulate.run`; the
+#: command line's ``--max-steps`` budget is smaller)
+STEPS_MAX = 10 ** 8
+
+
+def check_steps(t_end: float, params, max_steps: int = STEPS_MAX, *, flags: bool = False,
+                one_step: bool = True) -> int:
+    """``t_end`` against the time step ``params.dt``, the one place it is checked (the
+    command line before any work, the driver before a run): at least one step
+    (``one_step``) and at most ``max_steps`` steps (with ``adaptive_dt``, dt is the
+    largest step, so the count is a lower bound).  Returns the steps at dt
+    (`steps_needed`).  ``flags``: the message names the command line's flags.  Raises
+    ``ValueError`` naming t_end, dt and the budget."""
+    t, d, m = ("--t-end", "--dt", "--max-steps") if flags else ("t_end", "dt", "max_steps")
+    if one_step and t_end < params.dt * (1 - 1e-9):
+        raise ValueError(f"{t}: t_end={t_end:g} s is shorter than one time step "
+                         f"(dt={params.dt:g} s); t_end must be at least dt")
+    steps = steps_needed(t_end, params)
+    if steps > max_steps:
+        least = " at least" if params.adaptive_dt else ""
+        raise ValueError(f"{t} {t_end:g} s at {d} {params.dt:g} s needs{least} "
+                         f"{steps:,} steps, over the step budget of {max_steps:,}: raise "
+                         f"{m}, raise {d} or shorten {t}")
+    return steps
+
+
 # ----------------------------------------------------------------------------------------
 def _frozen(d) -> tuple:
     return tuple(sorted((d or {}).items()))
@@ -256,4 +282,5 @@ def build_scene(spec: RunSpec):
 
 
 __all__ = ["RunSpec", "make_spec", "class_spec", "weir_spec", "build_scene", "steps_needed",
+           "check_steps", "STEPS_MAX",
            "check_count", "check_seed", "check_jitter", "check_t_end", "JITTER"]

@@ -16,7 +16,7 @@ import argparse
 from dataclasses import fields, MISSING
 
 from mps.params import Params, check_positive
-from mps.run import T_END_MAX, steps_needed  # noqa: F401  (steps_needed: one place)
+from mps.run import T_END_MAX, check_steps, steps_needed  # noqa: F401  (one place)
 
 #: lower bounds the command line adds to `Params`' ranges (the engine's API takes any
 #: positive value): (bound, unit, why)
@@ -169,14 +169,6 @@ def spec_of(entry, args, **spec_fields):
 
 
 def check_times(t_end: float, params, max_steps: int) -> int:
-    """t_end against the scene's dt (at least one step) and the step budget; the steps."""
-    if t_end < params.dt * (1 - 1e-9):
-        raise ValueError(f"--t-end: t_end={t_end:g} s is shorter than one time step "
-                         f"(dt={params.dt:g} s); t_end must be at least dt")
-    steps = steps_needed(t_end, params)
-    if steps > max_steps:
-        least = " at least" if params.adaptive_dt else ""
-        raise ValueError(f"--t-end {t_end:g} s at --dt {params.dt:g} s needs{least} "
-                         f"{steps:,} steps, over the step budget of {max_steps:,}: raise "
-                         f"--max-steps, raise --dt or shorten --t-end")
-    return steps
+    """t_end against the scene's dt (at least one step) and the step budget; the steps
+    (`mps.run.check_steps`, the one check, naming the flags)."""
+    return check_steps(t_end, params, max_steps, flags=True)

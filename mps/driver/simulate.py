@@ -21,7 +21,7 @@ from mps.driver.record import Recorder
 from mps.output.result import Result
 from mps.driver import loop_kernels
 from mps.params import check_positive
-from mps.run import steps_needed
+from mps.run import check_steps, steps_needed
 from mps.physics.kinds import FLUID, GHOST
 from mps.physics.step import State, Constants, NumpyBackend
 
@@ -170,9 +170,8 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     snapshot_interval = check_positive("snapshot_interval", snapshot_interval, 1.0e4)
     if solver not in ("cg", "dense"):
         raise ValueError(f"solver={solver!r} is not known; solver must be 'cg' or 'dense'")
-    if not params.adaptive_dt and t_end / params.dt > 1e8:
-        raise ValueError(f"t_end={t_end:g} s at dt={params.dt:g} s needs more than 1e8 "
-                         f"steps; shorten t_end or raise dt")
+    if not params.adaptive_dt:          # the adaptive step stops by itself (its guard)
+        check_steps(t_end, params, one_step=False)
     consts = Constants.of(params)
     t_compile = time.perf_counter()
     stepper = stepper_of(backend, scene, params, consts, solver=solver, stages=stages,
