@@ -3,7 +3,8 @@
 The session builds the page with the CI grid (``python -m app.web build --quick``: 2
 slopes x pond on/off, 2 runs each (an ensemble), t_end 3 s, about 30-60 s with numba; the runs are cached in
 app/web/build/cache) into a temporary folder, serves it with ``python -m app.web serve``
-on a free port and drives it.  Every request of every page is recorded; anything not on
+on a free port and drives it (the fixtures ``web_site``, ``web_server`` of
+tests/app/conftest.py).  Every request of every page is recorded; anything not on
 127.0.0.1 is aborted and fails the test.  This page is built without numpy's wheel
 (``--numpy-wheel none``), so the live mode is tested here for its failure path (the
 notice, within 10 s) and, with stand-ins, for its protocol; the live run with the real
@@ -16,107 +17,29 @@ import hashlib
 import io
 import json
 import os
-import socket
 import statistics
-import subprocess
-import sys
-import time
 import zipfile
-from pathlib import Path
 
 import pytest
 
 from app.web import page
-from helpers import free_port
+from web_pages import open_page, set_pond, set_range, wait_ready
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parents[2]
-#: boot of Pyodide + PyScript from the local runtime: 5-8 s measured in headless Chromium
-#: on this 2-core machine; a generous bound so a loaded CI machine does not fail it
-BOOT_TIMEOUT_MS = 90_000
 #: when numpy cannot be loaded the page gives up by itself (its watchdog: 9 s, which the
 #: notice states); the test only waits long enough that a hang fails it  # hang guard
 NOTICE_WAIT_S = 120.0
 
 
 @pytest.fixture(scope="session")
-def site(tmp_path_factory):
-    out = tmp_path_factory.mktemp("web") / "build"
-    env = {**os.environ, "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS", "1")}
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "app.web", "build", "--quick", "--out",
-                           str(out), "--cache", str(ROOT / "app/web/build/cache"),
-                           "--numpy-wheel", "none"],
-                          cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=1800)                                   # hang guard
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    print(f"\nbuild --quick: {time.perf_counter() - t0:.1f} s\n{proc.stdout}")
-    return out
-
-
-@pytest.fixture(scope="session")
-def server(site):
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app.web", "serve", "--port", str(port),
-                             "--dir", str(site), "--quiet"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 300                                          # hang guard
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            break
-        except OSError:
-            if proc.poll() is not None or time.time() > deadline:
-                proc.kill()
-                pytest.fail(f"the server did not start: {proc.stdout.read()}")
-            time.sleep(0.1)
-    yield f"http://127.0.0.1:{port}/"
-    proc.terminate()
-    proc.wait(timeout=10)
-
-
-@pytest.fixture(scope="session")
-def bundle(site):
-    return page.Bundle((site / "explore.bin").read_bytes())
-
-
-class Recorder:
-    """Records every request of a context; aborts (and keeps) those not on the server."""
-
-    def __init__(self, context, base):
-        self.base, self.all, self.outside, self.errors = base, [], [], []
-        context.on("request", lambda r: self.all.append(r.url))
-        context.route("**/*", self._route)
-
-    def _route(self, route):
-        url = route.request.url
-        if url.startswith(self.base) or url.startswith("data:"):
-            route.continue_()
-        else:
-            self.outside.append(url)
-            route.abort()
-
-
-def open_page(browser, base):
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
-    rec = Recorder(context, base)
-    pg = context.new_page()
-    pg.on("pageerror", lambda e: rec.errors.append(str(e)))
-    pg.goto(base)
-    wait_ready(pg)
-    return context, pg, rec
-
-
-def wait_ready(pg):
-    pg.wait_for_selector('#status[data-state="ready"], #status[data-state="error"]',
-                         timeout=BOOT_TIMEOUT_MS)
-    assert pg.get_attribute("#status", "data-state") == "ready", pg.text_content("#status")
+def bundle(web_site):
+    return page.Bundle((web_site / "explore.bin").read_bytes())
 
 
 @pytest.fixture(scope="module")
-def booted(browser, server):
-    context, pg, rec = open_page(browser, server)
+def booted(browser, web_server):
+    context, pg, rec = open_page(browser, web_server)
     yield pg, rec
     context.close()
 
@@ -126,26 +49,13 @@ def canvas_png(pg, which="#scene"):
     return base64.b64decode(url.split(",", 1)[1])
 
 
-def set_range(pg, selector, index):
-    """Move a range input to ``index`` with the keyboard (Home, then ArrowRight)."""
-    pg.focus(selector)
-    pg.keyboard.press("Home")
-    for _ in range(index):
-        pg.keyboard.press("ArrowRight")
-
-
-def set_pond(pg, on):
-    if pg.is_checked("#pond") != on:
-        pg.click("#pond")
-
-
-def test_page_boots_offline_from_the_local_runtime(booted, server, artifacts_dir):
+def test_page_boots_offline_from_the_local_runtime(booted, web_server, artifacts_dir):
     pg, rec = booted
     assert rec.outside == [], f"requests outside 127.0.0.1: {rec.outside}"
-    assert all(u.startswith(server) for u in rec.all)
-    assert any(u.startswith(server + "pyodide/pyodide.asm.wasm") for u in rec.all)
-    assert any(u.startswith(server + "pyscript/core.js") for u in rec.all)
-    assert any(u.startswith(server + "explore.bin") for u in rec.all)
+    assert all(u.startswith(web_server) for u in rec.all)
+    assert any(u.startswith(web_server + "pyodide/pyodide.asm.wasm") for u in rec.all)
+    assert any(u.startswith(web_server + "pyscript/core.js") for u in rec.all)
+    assert any(u.startswith(web_server + "explore.bin") for u in rec.all)
     assert rec.errors == []
     # the page's Python ran in Pyodide's Python 3.14
     assert "Python 3.14" in pg.text_content("#load-info")
@@ -280,11 +190,11 @@ def test_stalled_pyodide_download_gives_up_by_itself(booted):
     assert rec.errors == []
 
 
-def test_cold_and_warm_loads_report_their_times(browser, server, artifacts_dir):
+def test_cold_and_warm_loads_report_their_times(browser, web_server, artifacts_dir):
     """The page loads cold and again warm, and reports its load times in data attributes
     (written to web_load_times.json).  How long they are is not a test: a loaded machine
     is slower; `python -m app.timings --web` prints them."""
-    context, pg, rec = open_page(browser, server)
+    context, pg, rec = open_page(browser, web_server)
     try:
         cold = int(pg.get_attribute("#status", "data-ready-ms"))
         bundle_ms = int(pg.get_attribute("#status", "data-bundle-ms"))
@@ -320,14 +230,14 @@ def _fake_numpy_wheel():
     return buf.getvalue()
 
 
-def test_worker_reaches_the_engine_when_a_numpy_loads(booted, site):
+def test_worker_reaches_the_engine_when_a_numpy_loads(booted, web_site):
     """The live path of a full distribution (``--pyodide-url``: numpy from its lock), with
     a fake numpy served in place of the real one: the worker boots Pyodide, loads "numpy", reports it,
     unpacks live.zip and runs `app.web.live.run_live`, whose first numpy use fails: the
     page must show that failure as a live-run error and stay in explore mode."""
     pg, rec = booted
     wheel = _fake_numpy_wheel()
-    lock = json.loads((site / "pyodide/pyodide-lock.json").read_text())
+    lock = json.loads((web_site / "pyodide/pyodide-lock.json").read_text())
     entry = lock["packages"]["numpy"]
     entry["sha256"] = hashlib.sha256(wheel).hexdigest()
     served = []

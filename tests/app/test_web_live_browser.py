@@ -1,6 +1,7 @@
 """The live mode with the real numpy, in headless Chromium, offline.
 
-The session builds the page as `python -m app.web build --quick` does by default: the
+The session builds the page as `python -m app.web build --quick` does by default
+(the fixtures ``live_site``, ``live_server`` of tests/app/conftest.py): the
 pinned numpy wheel for Pyodide (app/web/wheel.py, fetched by pip, cached) beside the
 page's own Pyodide runtime; serves it with ``python -m app.web serve``; every request of
 every page is recorded and anything not on 127.0.0.1 is aborted and fails the test.
@@ -19,20 +20,14 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
 
 from app.web import live, page, wheel
-from helpers import free_port
-from test_web_browser import Recorder, wait_ready
+from web_pages import open_page, wait_ready
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parents[2]
 #: the CI live run [s]: about 250 steps (10-30 s in the browser on 2 cores), inside the
 #: time the browser and CPython stay bitwise equal (results/web-live.json)
 T_LIVE = 0.5
@@ -41,56 +36,14 @@ SLOPE, POND = 12.5, True            # off the bundle's grid: the worker really r
 LIVE_WAIT_MS = 600_000
 
 
-@pytest.fixture(scope="module")
-def live_site(tmp_path_factory):
-    out = tmp_path_factory.mktemp("web-live") / "build"
-    env = {**os.environ, "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS", "1")}
-    proc = subprocess.run([sys.executable, "-m", "app.web", "build", "--quick", "--out",
-                           str(out), "--cache", str(ROOT / "app/web/build/cache")],
-                          cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=1800)                                   # hang guard
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "live mode: numpy 2.6.0rc1" in proc.stdout
-    return out
-
-
-@pytest.fixture(scope="module")
-def live_server(live_site):
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app.web", "serve", "--port", str(port),
-                             "--dir", str(live_site), "--quiet"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    import socket
-    deadline = time.time() + 300                                          # hang guard
-    while True:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            break
-        except OSError:
-            if proc.poll() is not None or time.time() > deadline:
-                proc.kill()
-                pytest.fail(f"the server did not start: {proc.stdout.read()}")
-            time.sleep(0.1)
-    yield f"http://127.0.0.1:{port}/"
-    proc.terminate()
-    proc.wait(timeout=10)
+def test_the_build_puts_the_pinned_numpy_beside_the_runtime(live_site):
+    assert "live mode: numpy 2.6.0rc1" in (live_site.parent / "build.log").read_text()
 
 
 @pytest.fixture(scope="module")
 def cpython_run():
     """The same scene on CPython's numpy path (started before the browser waits)."""
     return page.single_run(live.run_live(SLOPE, POND, T_LIVE))
-
-
-def open_live_page(browser, base):
-    """A fresh context on the page, every request recorded."""
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
-    rec = Recorder(context, base)
-    pg = context.new_page()
-    pg.on("pageerror", lambda e: rec.errors.append(str(e)))
-    pg.goto(base)
-    wait_ready(pg)
-    return context, pg, rec
 
 
 def start_live(pg, slope=SLOPE, pond=POND, t_end=T_LIVE):
@@ -118,7 +71,7 @@ def explore_still_works(pg):
 
 def test_live_run_offline_equals_cpythons_numpy_path(browser, live_server, cpython_run,
                                                       artifacts_dir):
-    context, pg, rec = open_live_page(browser, live_server)
+    context, pg, rec = open_page(browser, live_server)
     try:
         start_live(pg)
         state, text = wait_live_end(pg)
@@ -156,7 +109,7 @@ def test_live_run_offline_equals_cpythons_numpy_path(browser, live_server, cpyth
 
 def test_live_run_can_be_cancelled_and_bad_input_leaves_the_page_working(browser,
                                                                          live_server):
-    context, pg, rec = open_live_page(browser, live_server)
+    context, pg, rec = open_page(browser, live_server)
     try:
         # bad input: said at once, nothing started, the page goes on
         for field, value, name in (("#live-slope", "50", "slope_deg"),
@@ -203,8 +156,7 @@ def notice_page(browser, live_server):
     """One context for the notice cases: site.json's numpy_wheel entry and worker.mjs are
     served as ``state`` says, and each case reloads the page (a warm boot)."""
     state = {"patch": None, "worker_404": False}
-    context = browser.new_context(viewport={"width": 1280, "height": 900})
-    rec = Recorder(context, live_server)
+    context, pg, rec = open_page(browser, live_server, load=False)
 
     def site_route(route):
         resp = route.fetch()
@@ -220,8 +172,6 @@ def notice_page(browser, live_server):
             route.continue_()
     context.route("**/site.json", site_route)
     context.route("**/worker.mjs", worker_route)
-    pg = context.new_page()
-    pg.on("pageerror", lambda e: rec.errors.append(str(e)))
     yield pg, rec, state
     context.close()
 
