@@ -39,7 +39,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 import time
 import uuid
 from dataclasses import replace
@@ -48,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from mps.errors import Cancelled
+from mps.output.atomic import file_mode, write_atomic
 from mps.output.result import Result
 
 log = logging.getLogger("app.cache")
@@ -88,23 +88,27 @@ def engine_fingerprint() -> str:
 
 
 def describe(scene, t_end: float, snapshot_interval: float, backend: str,
-             ensemble: dict | None = None) -> dict:
+             ensemble: dict | None = None, view: str | None = None) -> dict:
     """The JSON-able description of a run that the key is computed from; ``ensemble``
-    (count, seed, jitter of an ensemble of that scene, `mps.ensemble`) when it is one."""
+    (count, seed, jitter of an ensemble of that scene, `mps.ensemble`) when it is one;
+    ``view``: what else a face's entries depend on (the web build: its bundle format and
+    engine hash, `app.web.explore.engine_hash`; the dashboard: None)."""
     d = dict(version=KEY_VERSION, scene=scene.name, info=scene.info,
              params=scene.params.to_dict(), counts=scene.counts(), t_end=float(t_end),
              snapshot_interval=float(snapshot_interval), backend=backend,
              engine=engine_fingerprint())
     if ensemble is not None:
         d["ensemble"] = dict(ensemble)
+    if view is not None:
+        d["view"] = str(view)
     return d
 
 
 def run_key(scene, t_end: float, snapshot_interval: float, backend: str,
-            ensemble: dict | None = None) -> str:
+            ensemble: dict | None = None, view: str | None = None) -> str:
     h = hashlib.sha256()
     h.update(_canonical(describe(scene, t_end, snapshot_interval, backend,
-                                 ensemble)).encode())
+                                 ensemble, view)).encode())
     for a in (scene.pos, scene.vel, scene.kind, scene.group):
         a = np.ascontiguousarray(a)
         h.update(str((a.dtype.str, a.shape)).encode())
@@ -125,15 +129,41 @@ def _jsonable(o):
 
 
 def _write_json(path: Path, data) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, default=_jsonable)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, lambda fh: json.dump(data, fh, default=_jsonable), text=True,
+                 suffix=".json")
+
+
+def record_key(description: dict) -> str:
+    """The key of a run record (a member's JSON record, `mps.ensemble.member.run_member`):
+    SHA-256 (32 hex digits) of its description (e.g. the member's run spec and the engine
+    hash)."""
+    return hashlib.sha256(_canonical(description).encode()).hexdigest()[:32]
+
+
+def record_digest(record: dict) -> str:
+    """SHA-256 of a record's canonical JSON: what a stored record carries, so an edited
+    number is seen."""
+    return hashlib.sha256(_canonical(record).encode()).hexdigest()
+
+
+def check_record(data, key: str, description: dict | None = None) -> dict:
+    """The record of a stored record entry, or `BadEntry`: it must carry ``key``, the
+    ``description`` asked for, a digest that matches, and a status of 'ok' or 'unstable'
+    (a finished run: the engine is deterministic; anything else is run again)."""
+    tag = data.get("cache_entry") if isinstance(data, dict) else None
+    if not isinstance(tag, dict):
+        raise BadEntry("it carries no key (not written by this cache)")
+    if tag.get("key") != key:
+        raise BadEntry(f"it was stored under key {tag.get('key')!r} (copied or renamed)")
+    if description is not None and \
+            _canonical(tag.get("description")) != _canonical(description):
+        raise BadEntry("its parameters are not the ones asked for")
+    record = data.get("record")
+    if not isinstance(record, dict) or tag.get("digest") != record_digest(record):
+        raise BadEntry("its record does not match its digest (edited or replaced)")
+    if record.get("status") not in ("ok", "unstable"):
+        raise BadEntry(f"its status is {record.get('status')!r}, not a finished run")
+    return record
 
 
 def check_entry(result: Result, key: str, description: dict | None = None) -> None:
@@ -332,6 +362,9 @@ class ResultCache:
     def path(self, key: str) -> Path:
         return self.folder / f"{key}.npz"
 
+    def record_path(self, key: str) -> Path:
+        return self.folder / f"{key}.record.json"
+
     def has(self, key: str, description: dict | None = None) -> bool:
         """Whether a good entry for ``key`` is there (a bad one is moved aside)."""
         p = self.path(key)
@@ -373,7 +406,7 @@ class ResultCache:
         moved = None
         try:
             aside.mkdir(parents=True, exist_ok=True)
-            for p in (self.path(key), self.folder / f"{key}.json"):
+            for p in (self.path(key), self.folder / f"{key}.json", self.record_path(key)):
                 if p.exists() or p.is_symlink():
                     dest = aside / f"{p.stem}.{stamp}{p.suffix}"
                     os.replace(p, dest)
@@ -393,6 +426,32 @@ class ResultCache:
             key=key, description=json.loads(_canonical(description)),
             digest=entry_digest(result))})
         return Path(tagged.save(self.path(key)))
+
+    # --- run records (JSON): an ensemble member's peaks and hydrograph ---------------
+    def get_record(self, key: str, description: dict | None = None):
+        """The stored record of ``key`` (`put_record`), or None; one that cannot be read
+        or fails `check_record` is moved aside (`reject`) and None returned."""
+        p = self.record_path(key)
+        if not (p.exists() or p.is_symlink()):
+            return None
+        try:
+            if not p.is_file():
+                raise BadEntry("it is not a regular file")
+            return check_record(json.loads(p.read_text()), key, description)
+        except BadEntry as e:
+            self.reject(key, str(e))
+        except Exception as e:     # unreadable: truncated, garbage, not JSON
+            self.reject(key, f"it cannot be read ({type(e).__name__}: {e})")
+        return None
+
+    def put_record(self, key: str, record: dict, description: dict | None = None) -> Path:
+        """Store a finished run's record (JSON) under ``key`` with its description and
+        digest (`check_record` reads them back)."""
+        record = json.loads(_canonical(record))
+        entry = dict(cache_entry=dict(key=key, description=json.loads(_canonical(description)),
+                                      digest=record_digest(record)), record=record)
+        return Path(write_atomic(self.record_path(key), json.dumps(entry), text=True,
+                                 suffix=".json", mode=file_mode()))
 
     def shown(self, result, draw):
         """``draw()`` (a view of ``result``); if it raises, the cache entry ``result``
