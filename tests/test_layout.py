@@ -204,9 +204,8 @@ def test_every_engine_module_has_a_floor_and_no_arrow_runs_up():
 
 #: the weir's gauged sections [m] (`mps.scenes.weir.SECTIONS`)
 SECTION_LITERALS = (6.02,)
-#: where the weir's section numbers may be written: the weir scene (the fact itself) and
-#: the web build, left as it is until its split into modules (issue 25, item 5)
-SECTION_HOMES = ("mps/scenes/weir.py", "app/web/")
+#: where the weir's section numbers may be written: the weir scene (the fact itself)
+SECTION_HOMES = ("mps/scenes/weir.py",)
 
 
 def test_no_section_literal_outside_its_scene():

@@ -59,6 +59,7 @@ def encode_run(result, scene, *, live: bool = False, status=None, message=""):
     Only the scene's fluid particles are kept.  Hydrographs are the engine's smoothed
     count form (0.1 s centred mean of 0.02 s windows); peaks are `mps.driver.hydrograph.peaks`."""
     from mps.driver.hydrograph import peaks
+    from mps.scenes.weir import SECTIONS
     snaps = result.snapshots
     fluid = np.flatnonzero(np.asarray(result.static["kind0"]) == 0)
     pos = np.asarray(snaps["pos"])[:, fluid, :].astype(float)
@@ -68,8 +69,9 @@ def encode_run(result, scene, *, live: bool = False, status=None, message=""):
     groups = np.asarray(result.static["group"])[fluid].astype(np.uint8)
     ex = result.extra
     secs = list(np.asarray(ex["q_sections"], dtype=float))
-    s_in = int(np.argmin(np.abs(np.asarray(secs) - 4.0)))
-    s_weir = int(np.argmin(np.abs(np.asarray(secs) - 6.02)))
+    x_in, x_weir = SECTIONS           # the weir's inflow and weir sections
+    s_in = int(np.argmin(np.abs(np.asarray(secs) - x_in)))
+    s_weir = int(np.argmin(np.abs(np.asarray(secs) - x_weir)))
     pk = peaks(ex)["smooth"]
     meta = result.meta
     info = {

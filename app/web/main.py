@@ -3,7 +3,8 @@
 Explore mode needs only the standard library.  Live mode starts worker.mjs, which loads
 Pyodide with numpy from ``site.json``'s ``pyodide_url``; if numpy has not loaded within
 ``live_timeout_s`` (or the worker reports that it cannot be had) the page says so and
-stays in explore mode.  All computation is in page.py (unit-tested in CPython).
+stays in explore mode.  All computation is in page.py and canvas.py (unit-tested in
+CPython).
 """
 import json
 import sys
@@ -12,6 +13,7 @@ import traceback
 from pyodide.ffi import create_proxy, to_js
 from pyscript import document, window
 
+import canvas
 import page
 
 T0 = window.performance.now()
@@ -44,7 +46,7 @@ class App:
         self.live = None           # the worker and its state while a live run goes
         cv = el("scene")
         self.ctx = cv.getContext("2d")
-        self.view = page.View(cv.width, cv.height, (sc["domain"][0], sc["x_end"]),
+        self.view = canvas.View(cv.width, cv.height, (sc["domain"][0], sc["x_end"]),
                               (sc["domain"][2], 0.85))
         hv = el("hydro")
         self.hctx = hv.getContext("2d")
@@ -150,7 +152,7 @@ class App:
             ctx.lineTo(b[0], b[1])
             ctx.stroke()
         ctx.setLineDash(to_js([]))
-        for g, rects in page.particle_rects(self.run, self.frame, v, self.l0).items():
+        for g, rects in canvas.particle_rects(self.run, self.frame, v, self.l0).items():
             ctx.fillStyle = page.COLOURS.get(g, "#000")
             for x, y, s in rects:
                 ctx.fillRect(x, y, s, s)
@@ -158,7 +160,7 @@ class App:
     def draw_hydro(self):
         ctx, w, h, run = self.hctx, self.hw, self.hh, self.run
         band, band_label = page.band_of(run, self.bundle)
-        L = page.hydro_lines(run, w, h, band=band)
+        L = canvas.hydro_lines(run, w, h, band=band)
         to_px = L["to_px"]
         ctx.clearRect(0, 0, w, h)
         if band:
@@ -201,7 +203,7 @@ class App:
             ctx.fillText(f"{t:g}", p[0] - 6, p[1] + 13)
             t += 0.5
         ctx.fillText("t [s]", e[0] - 28, e[1] + 11)
-        n = page.tick_divisions(L["qmax"])
+        n = canvas.tick_divisions(L["qmax"])
         for k in range(n + 1):
             q = L["qmax"] * k / n
             p = to_px(0, q)

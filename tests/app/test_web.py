@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.web import page, bundle, build, live, serve
+from app.web import page, bundle, build, canvas, explore, live, serve
 from mps.driver.hydrograph import peaks
 from mps.physics.kinds import FLUID, GHOST
 from mps.scenes.weir import class_scene
@@ -39,7 +39,7 @@ def short_run():
 
 # ---------------------------------------------------------------------------------------
 # the page's Python is plain 3.11 (the desktop) and stdlib only (explore mode in Pyodide)
-@pytest.mark.parametrize("name", ["page.py", "main.py", "__init__.py"])
+@pytest.mark.parametrize("name", ["page.py", "canvas.py", "main.py", "__init__.py"])
 def test_page_python_parses_as_311_and_imports_stdlib_only(name):
     src = (WEB / name).read_text()
     # (the parser accepts main.py's top-level await; PyScript runs it as async code)
@@ -51,8 +51,8 @@ def test_page_python_parses_as_311_and_imports_stdlib_only(name):
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
             mods.add(node.module.split(".")[0])
     allowed = set(sys.stdlib_module_names) | {"__future__"}
-    if name == "main.py":  # the browser's own modules and the page module
-        allowed |= {"pyodide", "pyscript", "page"}
+    if name == "main.py":  # the browser's own modules and the page's modules
+        allowed |= {"pyodide", "pyscript", "page", "canvas"}
     assert mods <= allowed, f"{name} imports {sorted(mods - allowed)}"
 
 
@@ -180,26 +180,26 @@ def test_particles_are_decoded_in_metres():
 
 
 def test_view_maps_metres_to_pixels_with_one_scale():
-    v = page.View(1000, 200, (0.0, 10.0), (0.0, 1.0), margin=0)
+    v = canvas.View(1000, 200, (0.0, 10.0), (0.0, 1.0), margin=0)
     assert v.scale == 100.0  # x limits the scale (1000 px / 10 m); y fits (100 px < 200)
     assert v.px(0.0, 0.0) == (0.0, 200.0) and v.px(10.0, 1.0) == (1000.0, 100.0)
     assert v.rect(1.0, 2.0, 0.0, 0.5) == (100.0, 150.0, 100.0, 50.0)
     r = _fake_run({"peak_q_in": 0, "t_peak_in": 0, "peak_q_weir": 0, "t_peak_weir": 0,
                    "peak_ratio": None})
-    sq = page.particle_rects(r, 0, v, 0.04)
+    sq = canvas.particle_rects(r, 0, v, 0.04)
     assert set(sq) == {1, 2} and sq[1][0][2] == pytest.approx(0.04 * 100 * 0.9)
 
 
 def test_hydrograph_lines_fit_the_plot():
     r = _fake_run({"peak_q_in": 0.3, "t_peak_in": 0.03, "peak_q_weir": 0.45,
                    "t_peak_weir": 0.05, "peak_ratio": 1.5})
-    L = page.hydro_lines(r, 200, 100, margin=(0, 0, 0, 0))
+    L = canvas.hydro_lines(r, 200, 100, margin=(0, 0, 0, 0))
     assert L["qmax"] == 0.5 and L["tmax"] == pytest.approx(0.06)
     ys = [y for _, y in L["in"] + L["weir"]]
     assert min(ys) == pytest.approx(100 - 0.45 / 0.5 * 100) and max(ys) == 100.0
-    assert [page.nice_ceiling(v) for v in (0.0, 0.3, 0.45, 0.61, 1.0, 2.2)] == \
+    assert [canvas.nice_ceiling(v) for v in (0.0, 0.3, 0.45, 0.61, 1.0, 2.2)] == \
         [0.1, 0.5, 0.5, 1.0, 1.0, 2.5]
-    assert [page.tick_divisions(v) for v in (0.5, 2.0, 0.25, 1.0)] == [5, 4, 5, 5]
+    assert [canvas.tick_divisions(v) for v in (0.5, 2.0, 0.25, 1.0)] == [5, 4, 5, 5]
 
 
 def test_live_request_validates_the_inputs():
@@ -308,11 +308,14 @@ def test_run_cache_is_keyed_and_reused(tmp_path):
     assert cached2 and blob2 == blob and info2["peaks"] == info["peaks"]
     # another engine hash is another run
     assert not build.compute_run(*args[:-1], "engine-y")[3]
-    assert len(list(tmp_path.glob("*.run"))) == 2
-    # a damaged cache file is recomputed, not trusted
-    for f in tmp_path.glob("*.run"):
+    # the runs are entries of the results cache (app.cache, the dashboard's)
+    assert len(list(tmp_path.glob("*.npz"))) == 2
+    # a damaged cache file is recomputed, not trusted (moved aside into rejected/)
+    for f in tmp_path.glob("*.npz"):
         f.write_bytes(b"garbage")
-    assert not build.compute_run(*args)[3]
+    info3, blob3, _, cached3 = build.compute_run(*args)
+    assert not cached3 and blob3 == blob
+    assert len(list((tmp_path / "rejected").glob("*.npz"))) == 1
 
 
 def test_build_rejects_bad_options(tmp_path):
@@ -505,7 +508,7 @@ def test_bundle_stores_ensemble_statistics_equal_to_its_members(tmp_path, short_
         return rec
 
     monkeypatch.setattr(mps.ensemble, "execute", execute)
-    monkeypatch.setattr(build, "compute_run", compute_run)
+    monkeypatch.setattr(explore, "compute_run", compute_run)   # bundle_member's run 0
     monkeypatch.setattr(member_mod, "run_member", run_member)
     summary = build.build_bundle(tmp_path, (10.0,), t_end=T_SHORT, backend="numpy",
                                  cache=tmp_path / "cache", ensemble=4)
@@ -559,8 +562,8 @@ def test_page_shows_the_spread_and_places_a_live_run_against_it(short_run):
     # the plot shades the band (and fits it)
     band, label = page.band_of(r8, b)
     assert label == "4 runs"
-    L = page.hydro_lines(r8, 200, 100, margin=(0, 0, 0, 0), band=band)
-    assert L["qmax"] == page.nice_ceiling(max(0.6, *r8.hydro["q_in"], *r8.hydro["q_weir"]))
+    L = canvas.hydro_lines(r8, 200, 100, margin=(0, 0, 0, 0), band=band)
+    assert L["qmax"] == canvas.nice_ceiling(max(0.6, *r8.hydro["q_in"], *r8.hydro["q_weir"]))
     assert len(L["band_weir"]) == 2 * len(band["t"]) and len(L["mean_in"]) == len(band["t"])
     # a live run: one run, placed against the ensembles of the grid slopes next to it
     live = _fake_run({"peak_q_in": 0.4, "t_peak_in": 1.0, "peak_q_weir": 0.57,
