@@ -40,15 +40,19 @@ import logging
 import os
 import sys
 
+from mps.params import SCHEMES
+
 from .cache import ResultCache
 from .dashboard_figures import (SECTIONS, FrameRenderer, answer_html, data_link,
                                 draw_hydrographs, hydrograph_csv, hydrograph_png, light,
-                                overlay_html, plot_ensemble, readout, readout_html)
+                                overlay_html, plot_ensemble, pond_effect_html, readout,
+                                readout_html)
 from .dashboard_run import (CLASS_RUNS, DT_CHOICES, DT_DEFAULT, DT_SCENE, RESOLUTIONS,
                             RUN_CHOICES, SCHEME_DEFAULT, SLOPE_MAX, SLOPE_MIN, SLOPE_STEP,
                             SNAPSHOT_INTERVAL, SURGE_SPEED, T_END, Resolution, RunSpec,
                             default_adaptive, default_backend, default_dt, duration_text,
-                            estimate, key_and_description, run_spec, workers_for)
+                            estimate, key_and_description, progress_text, run_spec,
+                            workers_for)
 from .dashboard_widgets import MAX_OVERLAY, Dashboard
 
 #: environment variables `build` reads (``python -m app.serve --runs K --workers N``
@@ -105,11 +109,12 @@ def build(cache_folder=None, backend=None, t_end: float = T_END, runs: int | Non
 
 
 __all__ = ["build", "log_to_server", "RUNS_ENV", "WORKERS_ENV", "Dashboard", "MAX_OVERLAY",
+           "SCHEMES",
            "CLASS_RUNS", "DT_CHOICES", "DT_DEFAULT", "DT_SCENE", "RESOLUTIONS", "RUN_CHOICES",
            "SCHEME_DEFAULT", "SLOPE_MAX", "SLOPE_MIN", "SLOPE_STEP", "SNAPSHOT_INTERVAL",
            "SURGE_SPEED", "T_END", "Resolution", "RunSpec", "default_adaptive",
            "default_backend", "default_dt", "duration_text", "estimate",
-           "key_and_description", "run_spec", "workers_for", "SECTIONS", "FrameRenderer",
+           "key_and_description", "progress_text", "run_spec", "workers_for", "SECTIONS", "FrameRenderer",
            "answer_html", "data_link", "draw_hydrographs", "hydrograph_csv",
-           "hydrograph_png", "light", "overlay_html", "plot_ensemble", "readout",
+           "hydrograph_png", "light", "overlay_html", "plot_ensemble", "pond_effect_html", "readout",
            "readout_html"]

@@ -182,6 +182,17 @@ def readout_html(stats) -> str:
             f"data-finished='{stats['finished']}'>{ens.count_text(stats)}</span>)</div>")
 
 
+def pond_effect_html(effect, slope_deg) -> str:
+    """The pond effect's line (`app.ensemble.pond_effect_of`) at ``slope_deg``; the div
+    carries the difference and its 90% interval (``data-difference``, ``data-lo90``,
+    ``data-hi90``)."""
+    d = effect.get("difference") or {}
+    return (f"<div class='mps-pond-effect' data-difference='{d.get('value')!r}' "
+            f"data-lo90='{d.get('lo90')!r}' data-hi90='{d.get('hi90')!r}'>"
+            f"{html.escape(ens.pond_effect_text(effect))} "
+            f"(slope {slope_deg:g}°)</div>")
+
+
 def answer_html(spec, result) -> str:
     """The one statement of the answer (`mps.answer.sentence`) beside every readout; the
     class scene's own ensemble (class resolution, 10°, pond, default scheme and step) is its

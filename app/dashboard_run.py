@@ -289,6 +289,29 @@ def estimate(spec: RunSpec, cache: ResultCache | None = None, backend=None,
                 particles=scene.n, steps=steps, text=text)
 
 
+def progress_text(spec: RunSpec, t, t_end, step, wall, workers=None) -> tuple:
+    """(fraction done, status line) of a run's progress report ``(t, t_end, step, wall)``
+    (for an ensemble: simulated seconds summed over its runs, runs done).  The numbers may
+    come from another session's progress file: nothing but finite, non-negative values
+    reaches the page."""
+    t, t_end, wall = (float(x) if np.isfinite(x) else 0.0 for x in (t, t_end, wall))
+    t_end = max(t_end, 0.0)
+    t = min(max(t, 0.0), t_end)
+    wall = clip_seconds(wall)
+    frac = t / t_end if t_end > 0 else 0.0
+    left = wall * (1.0 - frac) / frac if frac > 0 else float("nan")
+    left_text = f"about {duration_text(left)} left" if np.isfinite(left) else ""
+    if spec.ensemble > 1:
+        done = min(max(int(step), 0), spec.ensemble)
+        w = workers_for(spec, workers)
+        return frac, (f"running {spec.ensemble} runs on {w} worker "
+                      f"process{'es' if w > 1 else ''}: {done} of {spec.ensemble} "
+                      f"done · {t:.1f} s of {t_end:.1f} s simulated in all · "
+                      f"{wall:.0f} s elapsed · {left_text}")
+    return frac, (f"running: t = {t:.2f} s of {t_end:.2f} s simulated · "
+                  f"{wall:.0f} s elapsed · {left_text}")
+
+
 def duration_text(s: float) -> str:
     s = clip_seconds(s)
     if s < 90:

@@ -15,7 +15,6 @@ import traceback
 import warnings
 from dataclasses import replace
 
-import numpy as np
 
 from mps.ensemble.member import check_count, check_workers
 from mps.errors import Cancelled, SimulationUnstable
@@ -23,12 +22,12 @@ from mps.params import SCHEMES
 
 from . import dashboard_figures as figures
 from . import ensemble as ens
-from .cache import ResultCache, clip_seconds
+from .cache import ResultCache
 from .dashboard_run import (CLASS_RUNS, DT_CHOICES, DT_SCENE, RESOLUTIONS, RUN_CHOICES,
                             SCHEME_DEFAULT,
                             SLOPE_MAX, SLOPE_MIN, SLOPE_STEP, T_END, RunSpec, default_adaptive,
-                            default_backend, default_dt, duration_text, estimate,
-                            key_and_description, run_spec, workers_for)
+                            default_backend, default_dt, estimate, key_and_description,
+                            progress_text, run_spec)
 
 #: at most this many runs in the overlay (the oldest leaves first)
 MAX_OVERLAY = 6
@@ -276,28 +275,9 @@ class Dashboard:
                               f"white-space:pre-wrap'>{html.escape(text)}</div>")
 
     def _on_progress(self, t, t_end, step, wall):
-        # the numbers may come from another session's progress file: nothing but finite,
-        # non-negative values reaches the page
-        t, t_end, wall = (float(x) if np.isfinite(x) else 0.0 for x in (t, t_end, wall))
-        t_end = max(t_end, 0.0)
-        t = min(max(t, 0.0), t_end)
-        wall = clip_seconds(wall)
-        frac = t / t_end if t_end > 0 else 0.0
+        frac, text = progress_text(self._active, t, t_end, step, wall, self.workers)
         self.progress.value = frac
-        left = wall * (1.0 - frac) / frac if frac > 0 else float("nan")
-        left_text = f"about {duration_text(left)} left" if np.isfinite(left) else ""
-        spec = self._active
-        if spec.ensemble > 1:
-            # an ensemble's numbers: simulated seconds summed over its runs, runs done
-            done = min(max(int(step), 0), spec.ensemble)
-            w = workers_for(spec, self.workers)
-            self._set_status(f"running {spec.ensemble} runs on {w} worker "
-                             f"process{'es' if w > 1 else ''}: {done} of {spec.ensemble} "
-                             f"done · {t:.1f} s of {t_end:.1f} s simulated in all · "
-                             f"{wall:.0f} s elapsed · {left_text}", "mps-status mps-running")
-            return
-        self._set_status(f"running: t = {t:.2f} s of {t_end:.2f} s simulated · "
-                         f"{wall:.0f} s elapsed · {left_text}", "mps-status mps-running")
+        self._set_status(text, "mps-status mps-running")
 
     def _work(self, spec: RunSpec):
         t0 = time.perf_counter()
@@ -389,12 +369,8 @@ class Dashboard:
         if other is None:
             return ""
         with_pond, without = (result, other) if spec.pond else (other, result)
-        effect = ens.pond_effect_of(with_pond, without, seed=spec.seed)
-        d = effect.get("difference") or {}
-        return (f"<div class='mps-pond-effect' data-difference='{d.get('value')!r}' "
-                f"data-lo90='{d.get('lo90')!r}' data-hi90='{d.get('hi90')!r}'>"
-                f"{html.escape(ens.pond_effect_text(effect))} "
-                f"(slope {spec.slope_deg:g}°)</div>")
+        return figures.pond_effect_html(ens.pond_effect_of(with_pond, without, seed=spec.seed),
+                                        spec.slope_deg)
 
     def _draw_hydrographs(self):
         if not self.runs:
