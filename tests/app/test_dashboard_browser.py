@@ -25,6 +25,7 @@ from urllib.parse import urlparse
 import pytest
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
+from dashboard_html import http_get
 from helpers import free_port
 
 pytestmark = pytest.mark.browser
@@ -518,22 +519,6 @@ def test_ten_sessions_at_once(browser, server, artifacts_dir):
 
 # --- the server's guards (issue 16, finding 6) --------------------------------------------
 
-def _get(url, host=None, timeout=60):
-    """(status, headers, body) of a GET with an optional Host header (no redirects)."""
-    import http.client
-    u = urlparse(url)
-    c = http.client.HTTPConnection(u.hostname, u.port, timeout=timeout)
-    c.putrequest("GET", (u.path or "/") + (f"?{u.query}" if u.query else ""),
-                 skip_host=host is not None)
-    if host is not None:
-        c.putheader("Host", host)
-    c.endheaders()
-    r = c.getresponse()
-    body = r.read()
-    c.close()
-    return r.status, dict(r.getheaders()), body
-
-
 def test_requests_for_another_host_are_refused(server):
     """DNS rebinding: a page of evil.example whose name now points here sends
     ``Host: evil.example``; nothing is served to it, no kernel is started."""
@@ -541,51 +526,13 @@ def test_requests_for_another_host_are_refused(server):
     for path in ("", "voila/static/voila.js", "api/kernels", "voila/api/shutdown/x"):
         for host in ("evil.example", f"evil.example:{server.port}",
                      f"localhost.evil.example:{server.port}", "127.0.0.1.evil.example"):
-            status, _, body = _get(server.url + path, host)
+            status, _, body = http_get(server.url + path, host)
             assert status == 403, (path, host, status)
             assert b"mps-dashboard" not in body
     for host in (f"localhost:{server.port}", f"127.0.0.1:{server.port}"):
-        assert _get(server.url + "voila/static/voila.js", host)[0] == 200
+        assert http_get(server.url + "voila/static/voila.js", host)[0] == 200
     assert len(server.kernels()) == before
     assert "refused a request with Host 'evil.example'" in server.tail(200)
-
-
-def test_serve_checks_its_port_and_token_flags(capsys):
-    from app import serve
-    for bad in ("-1", "0", "70000"):
-        with pytest.raises(SystemExit) as e:
-            serve.main(["--port", bad, "--print"])
-        assert e.value.code == 2 and "--port" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        serve.main(["--max-kernels", "0", "--print"])
-    assert "--max-kernels" in capsys.readouterr().err
-    # localhost: no token; another address: a token unless --no-token, which warns
-    assert serve.main(["--print"]) == 0
-    out = capsys.readouterr()
-    assert "auto_token" not in out.out and "--Voila.ip=localhost" in out.out
-    assert serve.main(["--ip", "0.0.0.0", "--print"]) == 0
-    assert "--Voila.auto_token=True" in capsys.readouterr().out
-    assert serve.main(["--ip", "0.0.0.0", "--no-token", "--print"]) == 0
-    out = capsys.readouterr()
-    assert "auto_token" not in out.out and "WARNING" in out.err and "without a token" in out.err
-
-
-def test_a_non_local_address_needs_the_printed_token(tmp_path):
-    """--ip 127.0.0.2 (not localhost, still this machine): Voila prints a URL with a
-    generated token; the page without it starts no kernel, with it the page is served."""
-    s = Server(tmp_path, "--max-kernels=2", ip="127.0.0.2")
-    try:
-        log = s.tail(200)
-        m = re.search(r"\?token=([0-9a-f]{16,})", log)
-        assert m, log
-        status, headers, body = _get(s.url, f"127.0.0.2:{s.port}")
-        assert status in (302, 403) and b"mps-dashboard" not in body, status
-        assert s.kernels() == []
-        status, _, body = _get(s.url + f"?token={m.group(1)}", f"127.0.0.2:{s.port}",
-                               timeout=LOAD_TIMEOUT_MS / 1000)
-        assert status == 200 and b"jupyter-config-data" in body
-    finally:
-        s.stop()
 
 
 #: the class-full test: 60 pages against 12 kernels.  Memory: 12 kernels x ~250 MB (the
