@@ -146,11 +146,9 @@ def record_digest(record: dict) -> str:
     return hashlib.sha256(_canonical(record).encode()).hexdigest()
 
 
-def check_record(data, key: str, description: dict | None = None) -> dict:
-    """The record of a stored record entry, or `BadEntry`: it must carry ``key``, the
-    ``description`` asked for, a digest that matches, and a status of 'ok' or 'unstable'
-    (a finished run: the engine is deterministic; anything else is run again)."""
-    tag = data.get("cache_entry") if isinstance(data, dict) else None
+def _check_tag(tag, key: str, description: dict | None) -> dict:
+    """An entry's ``cache_entry`` tag, or `BadEntry`: it names ``key`` and, if given,
+    ``description`` (a `Result` entry and a record entry alike)."""
     if not isinstance(tag, dict):
         raise BadEntry("it carries no key (not written by this cache)")
     if tag.get("key") != key:
@@ -158,6 +156,15 @@ def check_record(data, key: str, description: dict | None = None) -> dict:
     if description is not None and \
             _canonical(tag.get("description")) != _canonical(description):
         raise BadEntry("its parameters are not the ones asked for")
+    return tag
+
+
+def check_record(data, key: str, description: dict | None = None) -> dict:
+    """The record of a stored record entry, or `BadEntry`: it must carry ``key``, the
+    ``description`` asked for, a digest that matches, and a status of 'ok' or 'unstable'
+    (a finished run: the engine is deterministic; anything else is run again)."""
+    tag = _check_tag(data.get("cache_entry") if isinstance(data, dict) else None, key,
+                     description)
     record = data.get("record")
     if not isinstance(record, dict) or tag.get("digest") != record_digest(record):
         raise BadEntry("its record does not match its digest (edited or replaced)")
@@ -171,14 +178,7 @@ def check_entry(result: Result, key: str, description: dict | None = None) -> No
     ``description``, if given) with every array of `REQUIRED`, shapes consistent and
     hydrograph values finite."""
     meta = result.meta if isinstance(result.meta, dict) else {}
-    tag = meta.get("cache_entry")
-    if not isinstance(tag, dict):
-        raise BadEntry("it carries no key (not written by this cache)")
-    if tag.get("key") != key:
-        raise BadEntry(f"it was stored under key {tag.get('key')!r} (copied or renamed)")
-    if description is not None and \
-            _canonical(tag.get("description")) != _canonical(description):
-        raise BadEntry("its parameters are not the ones asked for")
+    tag = _check_tag(meta.get("cache_entry"), key, description)
     if meta.get("status") != "ok":
         raise BadEntry(f"its status is {meta.get('status')!r}, not 'ok'")
     if not isinstance(tag.get("digest"), str):
