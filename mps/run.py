@@ -77,14 +77,21 @@ def check_scheme(scheme, name="scheme"):
     return scheme
 
 
-def check_param_fields(values: dict) -> dict:
-    """Each given `Params` field on its own (its range); unknown names are refused."""
+def check_param_fields(values: dict, label=None) -> dict:
+    """Each given `Params` field on its own (its range); unknown names are refused.
+    ``label(name)``: how the caller names the field (the command line: its flag), put
+    before the error."""
     known = {f.name for f in fields(Params)}
     unknown = sorted(set(values) - known)
     if unknown:
         raise ValueError(f"unknown parameter(s) {unknown}; known: {sorted(known)}")
     for name, value in values.items():
-        Params(**{name: value})
+        try:
+            Params(**{name: value})
+        except ValueError as e:
+            if label is None:
+                raise
+            raise ValueError(f"{label(name)}: {e}") from None
     return dict(values)
 
 
@@ -197,13 +204,15 @@ class RunSpec:
 
 
 def make_spec(scene, options=None, params=None, *, changes=None, scheme=None, t_end=None,
-              backend="auto", count=1, seed=0, jitter=JITTER) -> RunSpec:
+              backend="auto", count=1, seed=0, jitter=JITTER, label=None) -> RunSpec:
     """Build and check a `RunSpec` (the one function that does).
 
     ``scene``: a registry name; ``options``: its own options, each checked by its
     `SceneOption` (unknown ones refused); ``params``: `Params` fields for the factory,
     each checked against its range; ``changes``: `Params` fields applied to the built
     scene, on top of those of ``scheme`` (a name of `mps.params.SCHEMES`); ``t_end`` None: the scene's default for these options.
+    ``label(name)``: how the caller names a `Params` field in an error (the command line:
+    its flag, `mps.cli.flags.flag_of`).
     Raises ``ValueError`` naming the parameter and its allowed range."""
     from mps.scenes.registry import get
     entry = get(scene)
@@ -214,7 +223,7 @@ def make_spec(scene, options=None, params=None, *, changes=None, scheme=None, t_
         raise ValueError(f"scene {entry.name!r} has no parameter(s) {sorted(unknown)}; "
                          f"known: {sorted(known)}")
     options = {k: known[k].check(v) for k, v in options.items()}
-    params = check_param_fields(dict(params or {}))
+    params = check_param_fields(dict(params or {}), label)
     changes = check_param_fields({**SCHEMES[check_scheme(scheme)], **(changes or {})}
                                  if scheme is not None else dict(changes or {}))
     t_end = check_t_end(entry.t_end(options) if t_end is None else t_end)

@@ -6,9 +6,10 @@ field's metadata, so a new parameter is a flag without new code here.  A scene's
 parameters (`mps.scenes.registry.SceneOption`) become flags the same way.  A flag left out
 is not passed: the scene's factory keeps its own default (said in the help).
 
-`check_params` and `check_times` are the command line's checks before any work, each
-error naming the flag: Params' ranges, plus the lower bounds below that a run needs to mean
-anything (`FLOORS`), the simulated time and the step budget.
+`spec_of`, `check_params` and `check_times` are the command line's checks before any work,
+each error naming the flag: Params' ranges (once, by `mps.run.make_spec`), plus the lower
+bounds below that a run needs to mean anything (`FLOORS`), the simulated time and the step
+budget (`mps.run.check_steps`).
 """
 from __future__ import annotations
 
@@ -129,12 +130,10 @@ def given(args, names) -> dict:
 
 
 def check_params(values: dict) -> dict:
-    """Check each given `Params` field on its own (its range and `FLOORS`)."""
+    """Check each given `Params` field against the command line's own lower bounds
+    (`FLOORS`); its range is `Params`' own, checked once by `mps.run.make_spec` (`spec_of`
+    names the flag there).  Call it after that check: the values are numbers then."""
     for name, value in values.items():
-        try:
-            Params(**{name: value})
-        except ValueError as e:
-            raise ValueError(f"{flag_of(name)}: {e}") from None
         floor = FLOORS.get(name)
         if floor is not None and value < floor[0]:
             raise ValueError(f"{flag_of(name)}: {name}={value:g} {floor[1]} is below the "
@@ -162,10 +161,12 @@ def spec_of(entry, args, **spec_fields):
     the error naming the flag), the scene's options, ``--t-end`` (default: the scene's),
     ``--backend``; ``spec_fields`` set the spec's other fields (e.g. the ensemble's)."""
     from mps.run import make_spec
-    params = check_params(given(args, [f.name for f in fields(Params)]))
+    params = given(args, [f.name for f in fields(Params)])
     options = given(args, [o.name for o in entry.options])
-    return make_spec(entry.name, options, params,
+    spec = make_spec(entry.name, options, params, label=flag_of,
                      **dict(dict(t_end=args.t_end, backend=args.backend), **spec_fields))
+    check_params(params)
+    return spec
 
 
 def check_times(t_end: float, params, max_steps: int) -> int:

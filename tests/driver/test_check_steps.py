@@ -52,3 +52,30 @@ def test_the_driver_refuses_a_fixed_step_run_past_its_budget_before_stepping():
     with pytest.raises(ValueError, match="200,000,000 steps, over the step budget of "
                                          "100,000,000"):
         run(scene, t_end, params=scene.params.replace(dt=dt), backend="numpy")
+
+
+def test_the_command_line_checks_a_params_range_once_naming_the_flag(monkeypatch):
+    """dt's range is `Params`' own, checked once on the command line's path (by
+    `mps.run.make_spec`, the error naming the flag), then the command line's floor."""
+    import argparse
+
+    import mps.run as run_mod
+    from mps.scenes.registry import get
+    seen = []
+
+    class Counting(run_mod.Params):            # Params, each construction noted
+        def __init__(self, **kw):
+            seen.append(kw)
+            super().__init__(**kw)
+    monkeypatch.setattr(run_mod, "Params", Counting)
+    monkeypatch.setattr(flags, "Params", Counting)   # the command line's own checks too
+    spec = flags.spec_of(get("hydrostatic"), argparse.Namespace(dt=0.002, t_end=None,
+                                                                backend="numpy"))
+    assert spec.params_dict == {"dt": 0.002}
+    assert [kw for kw in seen if "dt" in kw] == [{"dt": 0.002}]
+    with pytest.raises(ValueError, match=r"^--dt: dt=-1"):
+        flags.spec_of(get("hydrostatic"), argparse.Namespace(dt=-1.0, t_end=None,
+                                                             backend="numpy"))
+    with pytest.raises(ValueError, match=r"^--dt: dt=1e-09 s is below the lower bound"):
+        flags.spec_of(get("hydrostatic"), argparse.Namespace(dt=1e-9, t_end=None,
+                                                             backend="numpy"))
