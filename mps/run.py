@@ -77,14 +77,21 @@ def check_scheme(scheme, name="scheme"):
     return scheme
 
 
-def check_param_fields(values: dict) -> dict:
-    """Each given `Params` field on its own (its range); unknown names are refused."""
+def check_param_fields(values: dict, label=None) -> dict:
+    """Each given `Params` field on its own (its range); unknown names are refused.
+    ``label(name)``: how the caller names the field (the command line: its flag), put
+    before the error."""
     known = {f.name for f in fields(Params)}
     unknown = sorted(set(values) - known)
     if unknown:
         raise ValueError(f"unknown parameter(s) {unknown}; known: {sorted(known)}")
     for name, value in values.items():
-        Params(**{name: value})
+        try:
+            Params(**{name: value})
+        except ValueError as e:
+            if label is None:
+                raise
+            raise ValueError(f"{label(name)}: {e}") from None
     return dict(values)
 
 
@@ -94,6 +101,32 @@ def steps_needed(t_end: float, params) -> int:
     The one place the step count is computed (the driver's loop and the command line's
     step budget both ask here)."""
     return int(math.ceil(t_end / params.dt - 1e-9))
+
+
+#: most steps of one run at a fixed dt the engine takes (`mps.driver.simulate.run`; the
+#: command line's ``--max-steps`` budget is smaller)
+STEPS_MAX = 10 ** 8
+
+
+def check_steps(t_end: float, params, max_steps: int = STEPS_MAX, *, flags: bool = False,
+                one_step: bool = True) -> int:
+    """``t_end`` against the time step ``params.dt``, the one place it is checked (the
+    command line before any work, the driver before a run): at least one step
+    (``one_step``) and at most ``max_steps`` steps (with ``adaptive_dt``, dt is the
+    largest step, so the count is a lower bound).  Returns the steps at dt
+    (`steps_needed`).  ``flags``: the message names the command line's flags.  Raises
+    ``ValueError`` naming t_end, dt and the budget."""
+    t, d, m = ("--t-end", "--dt", "--max-steps") if flags else ("t_end", "dt", "max_steps")
+    if one_step and t_end < params.dt * (1 - 1e-9):
+        raise ValueError(f"{t}: t_end={t_end:g} s is shorter than one time step "
+                         f"(dt={params.dt:g} s); t_end must be at least dt")
+    steps = steps_needed(t_end, params)
+    if steps > max_steps:
+        least = " at least" if params.adaptive_dt else ""
+        raise ValueError(f"{t} {t_end:g} s at {d} {params.dt:g} s needs{least} "
+                         f"{steps:,} steps, over the step budget of {max_steps:,}: raise "
+                         f"{m}, raise {d} or shorten {t}")
+    return steps
 
 
 # ----------------------------------------------------------------------------------------
@@ -171,13 +204,15 @@ class RunSpec:
 
 
 def make_spec(scene, options=None, params=None, *, changes=None, scheme=None, t_end=None,
-              backend="auto", count=1, seed=0, jitter=JITTER) -> RunSpec:
+              backend="auto", count=1, seed=0, jitter=JITTER, label=None) -> RunSpec:
     """Build and check a `RunSpec` (the one function that does).
 
     ``scene``: a registry name; ``options``: its own options, each checked by its
     `SceneOption` (unknown ones refused); ``params``: `Params` fields for the factory,
     each checked against its range; ``changes``: `Params` fields applied to the built
     scene, on top of those of ``scheme`` (a name of `mps.params.SCHEMES`); ``t_end`` None: the scene's default for these options.
+    ``label(name)``: how the caller names a `Params` field in an error (the command line:
+    its flag, `mps.cli.flags.flag_of`).
     Raises ``ValueError`` naming the parameter and its allowed range."""
     from mps.scenes.registry import get
     entry = get(scene)
@@ -188,7 +223,7 @@ def make_spec(scene, options=None, params=None, *, changes=None, scheme=None, t_
         raise ValueError(f"scene {entry.name!r} has no parameter(s) {sorted(unknown)}; "
                          f"known: {sorted(known)}")
     options = {k: known[k].check(v) for k, v in options.items()}
-    params = check_param_fields(dict(params or {}))
+    params = check_param_fields(dict(params or {}), label)
     changes = check_param_fields({**SCHEMES[check_scheme(scheme)], **(changes or {})}
                                  if scheme is not None else dict(changes or {}))
     t_end = check_t_end(entry.t_end(options) if t_end is None else t_end)
@@ -256,4 +291,5 @@ def build_scene(spec: RunSpec):
 
 
 __all__ = ["RunSpec", "make_spec", "class_spec", "weir_spec", "build_scene", "steps_needed",
+           "check_steps", "STEPS_MAX",
            "check_count", "check_seed", "check_jitter", "check_t_end", "JITTER"]

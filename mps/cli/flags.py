@@ -6,9 +6,10 @@ field's metadata, so a new parameter is a flag without new code here.  A scene's
 parameters (`mps.scenes.registry.SceneOption`) become flags the same way.  A flag left out
 is not passed: the scene's factory keeps its own default (said in the help).
 
-`check_params` and `check_times` are the command line's checks before any work, each
-error naming the flag: Params' ranges, plus the lower bounds below that a run needs to mean
-anything (`FLOORS`), the simulated time and the step budget.
+`spec_of`, `check_params` and `check_times` are the command line's checks before any work,
+each error naming the flag: Params' ranges (once, by `mps.run.make_spec`), plus the lower
+bounds below that a run needs to mean anything (`FLOORS`), the simulated time and the step
+budget (`mps.run.check_steps`).
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import argparse
 from dataclasses import fields, MISSING
 
 from mps.params import Params, check_positive
-from mps.run import T_END_MAX, steps_needed  # noqa: F401  (steps_needed: one place)
+from mps.run import T_END_MAX, check_steps, steps_needed  # noqa: F401  (one place)
 
 #: lower bounds the command line adds to `Params`' ranges (the engine's API takes any
 #: positive value): (bound, unit, why)
@@ -129,12 +130,10 @@ def given(args, names) -> dict:
 
 
 def check_params(values: dict) -> dict:
-    """Check each given `Params` field on its own (its range and `FLOORS`)."""
+    """Check each given `Params` field against the command line's own lower bounds
+    (`FLOORS`); its range is `Params`' own, checked once by `mps.run.make_spec` (`spec_of`
+    names the flag there).  Call it after that check: the values are numbers then."""
     for name, value in values.items():
-        try:
-            Params(**{name: value})
-        except ValueError as e:
-            raise ValueError(f"{flag_of(name)}: {e}") from None
         floor = FLOORS.get(name)
         if floor is not None and value < floor[0]:
             raise ValueError(f"{flag_of(name)}: {name}={value:g} {floor[1]} is below the "
@@ -162,21 +161,15 @@ def spec_of(entry, args, **spec_fields):
     the error naming the flag), the scene's options, ``--t-end`` (default: the scene's),
     ``--backend``; ``spec_fields`` set the spec's other fields (e.g. the ensemble's)."""
     from mps.run import make_spec
-    params = check_params(given(args, [f.name for f in fields(Params)]))
+    params = given(args, [f.name for f in fields(Params)])
     options = given(args, [o.name for o in entry.options])
-    return make_spec(entry.name, options, params,
+    spec = make_spec(entry.name, options, params, label=flag_of,
                      **dict(dict(t_end=args.t_end, backend=args.backend), **spec_fields))
+    check_params(params)
+    return spec
 
 
 def check_times(t_end: float, params, max_steps: int) -> int:
-    """t_end against the scene's dt (at least one step) and the step budget; the steps."""
-    if t_end < params.dt * (1 - 1e-9):
-        raise ValueError(f"--t-end: t_end={t_end:g} s is shorter than one time step "
-                         f"(dt={params.dt:g} s); t_end must be at least dt")
-    steps = steps_needed(t_end, params)
-    if steps > max_steps:
-        least = " at least" if params.adaptive_dt else ""
-        raise ValueError(f"--t-end {t_end:g} s at --dt {params.dt:g} s needs{least} "
-                         f"{steps:,} steps, over the step budget of {max_steps:,}: raise "
-                         f"--max-steps, raise --dt or shorten --t-end")
-    return steps
+    """t_end against the scene's dt (at least one step) and the step budget; the steps
+    (`mps.run.check_steps`, the one check, naming the flags)."""
+    return check_steps(t_end, params, max_steps, flags=True)
