@@ -2,8 +2,11 @@
 
 Every member's record lands atomically (written beside, then renamed) as one small JSON
 file ``OUT/members/<l0>_<pond>_<index>.json`` holding its spec and its record; a rerun
-reads them and computes only the members that have none (a failed member leaves no file,
-so a rerun tries it again).  Progress (members done / total, time left) goes to stderr.
+reads them and computes only the members that have none (a failed or interrupted member
+leaves no file, so a rerun tries it again).  A stop request (``stopped()``: the command
+line's SIGINT/SIGTERM, `mps.ensemble.interrupt`) stops the running members at their next
+step; the finished ones are on disk, the table is not written (it would be of a part),
+and `sweep` returns ``{"interrupted": {...}}`` saying how many members are done.  Progress (members done / total, time left) goes to stderr.
 At the end ``OUT/convergence.json``, ``OUT/convergence.md`` (per l0: the peak ratio's mean
 +- sd with and without the pond, the pond effect with its 90% bootstrap interval, the
 inflow peak, the wall time per member) and ``OUT/convergence.png``.
@@ -13,6 +16,7 @@ geometry, fixed dt = 0.001 s, the textbook PPE source) as ``python -m mps weir``
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -32,6 +36,10 @@ from mps.run import NAMED
 SCENES = NAMED      # the --scene names (mps.run.NAMED)
 
 PONDS = {"both": (True, False), "on": (True,), "off": (False,)}
+#: a member record of these statuses gets no file (a rerun runs the member again): its
+#: worker died, it was interrupted, or it stopped at its step budget (a larger budget may
+#: finish it)
+NOT_KEPT = ("failed", "interrupted", "step-budget")
 L0_RANGE = (0.005, 0.2)
 
 
@@ -165,11 +173,20 @@ class Progress:
 def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
           t_end=3.0, workers=None, scheduler=None, scene="weir_surge", scene_kwargs=None,
           params=None, backend="numba", fn=run_member, resamples=2000, plot=True,
-          stream=None) -> dict:
+          stream=None, stopped=None, stop_event=None, max_steps=None) -> dict:
     """Run (or finish) the sweep into ``out`` and write the convergence table; returns the
     table (the content of convergence.json).  Every input is checked before any member
-    starts."""
+    starts.  ``stopped`` and ``stop_event`` go to `mps.ensemble.execute` (``fn`` then
+    watches the same stop, e.g. `mps.ensemble.interrupt.interruptible_member`); a sweep
+    whose members were interrupted returns ``{"interrupted": dict(done, total, missing,
+    command)}`` and writes no table.  ``max_steps``: the cap of each adaptive member's
+    running step budget (`mps.driver.budget`; ``fn`` then takes it as ``max_steps=``); a
+    member stopped by its budget is recorded failed (``status: "step-budget"``, with the
+    message) and gets no file."""
     check_options(count, seed, jitter, workers, scheduler)
+    if max_steps is not None:
+        from mps.driver.budget import check_cap
+        fn = functools.partial(fn, max_steps=check_cap(max_steps))
     specs = plan(l0s, pond, count, seed=seed, jitter=jitter, t_end=t_end, scene=scene,
                  scene_kwargs=scene_kwargs, params=params, backend=backend)
     if not isinstance(out, (str, os.PathLike)) or not str(out):
@@ -184,15 +201,21 @@ def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
     progress = Progress(len(specs), len(done), stream)
 
     def land(spec, rec):
-        if rec.get("status") != "failed":
+        if rec.get("status") not in NOT_KEPT:
             write_json(member_path(out, spec), dict(spec=spec.to_dict(), record=rec,
                                                     commit=commit, dirty=dirty))
         progress(spec, rec)
 
     t0 = time.perf_counter()
     recs = execute([specs[k] for k in todo], workers=workers, scheduler=scheduler, fn=fn,
-                   on_result=land, backend=backend)
+                   on_result=land, backend=backend, stopped=stopped, stop_event=stop_event)
     wall = time.perf_counter() - t0
+    if any(r.get("status") == "interrupted" for r in recs):
+        kept = sum(os.path.exists(member_path(out, s)) for s in specs)
+        return dict(interrupted=dict(
+            done=kept, total=len(specs), missing=len(specs) - kept, members_run=len(todo),
+            wall_seconds=wall, command=command_line(l0s, pond, count, seed, out, t_end=t_end,
+                                                    scene=scene, scene_kwargs=scene_kwargs)))
     for k, rec in zip(todo, recs):
         done[k] = rec
     table = convergence(specs, [done[k] for k in range(len(specs))], seed=seed,

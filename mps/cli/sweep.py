@@ -22,6 +22,7 @@ system or dask-kubernetes on a Kubernetes cluster).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 # the ensemble flags' checks live with every command's checks
@@ -74,14 +75,13 @@ def ensemble_summary(args, run):
     import functools
     from mps.ensemble import ensemble_stats, run_ensemble
     from mps.ensemble.interrupt import StopFlag, interruptible_member, not_started_record
-    from mps.ensemble.member import member_specs, run_member
+    from mps.ensemble.member import member_specs
     run = run.with_(count=args.ensemble, seed=args.seed, jitter=args.jitter,
                     backend=_backend(args))
     stop = getattr(args, "stop_request", None)        # the command's signal handler
     if stop is not None and stop.signal is not None:  # stopped before the ensemble began
         recs = [not_started_record(s) for s in member_specs(run)]
         return dict(ensemble_stats(recs, seed=args.seed, jitter=args.jitter), records=recs)
-    local = scheduler_of(args) is None
     landed = []
 
     def said(spec, rec):
@@ -95,11 +95,12 @@ def ensemble_summary(args, run):
             if stop.signal is not None:           # it came just now
                 flag.set()
         try:
+            dask = scheduler_of(args) is not None
             out = run_ensemble(run, workers=args.workers, scheduler=scheduler_of(args),
                                fn=functools.partial(interruptible_member,
-                                                    flag_path=flag.path)
-                               if local else run_member,
-                               stopped=flag.is_set if local else None, on_result=said)
+                                                    flag_path=flag.path,
+                                                    event=flag.event if dask else None),
+                               stopped=flag.is_set, stop_event=flag.event, on_result=said)
         finally:
             if stop is not None:
                 stop.flag = None
@@ -138,22 +139,66 @@ def add_parser(subparsers):
     p.add_argument("--out", required=True, help="output folder (rerun it to resume)")
     from mps.cli.flags import MAX_STEPS
     p.add_argument("--max-steps", type=int, default=MAX_STEPS, dest="max_steps",
-                   help=f"refuse a sweep whose finest member needs more steps "
+                   help=f"refuse a sweep whose finest member needs more steps, and cap "
+                        f"each adaptive member's running step budget (mps.driver.budget: "
+                        f"the steps of water at 20 m/s under the Courant rule) "
                         f"(default {MAX_STEPS:,})")
     p.set_defaults(func=run_sweep, handler=run_sweep)
     return p
 
 
 def run_sweep(args):
-    """The ``sweep`` command: check everything, run what is missing, print the paths."""
+    """The ``sweep`` command: check everything, run what is missing, print the paths.
+
+    Under the command line's SIGINT/SIGTERM handler (`mps.cli.run.StopRequest`): the
+    running members stop at their next step, every finished member's file is kept, and
+    the command exits 130 / 143 saying how many members are done and how to resume; a
+    second signal aborts at once (the member files are written whole or not at all)."""
+    import functools
     import os
     from mps.cli.checks import check_sweep
+    from mps.cli.run import EXIT_SIGNAL, StopRequest
+    from mps.ensemble.interrupt import StopFlag, interruptible_member
     from mps.sweep import sweep
-    kw = check_sweep(args)
-    table = sweep(args.l0, args.pond, args.ensemble, args.out, seed=args.seed,
-                  jitter=args.jitter, t_end=args.t_end, workers=args.workers,
-                  scheduler=scheduler_of(args), scene=args.scene, scene_kwargs=kw,
-                  plot=args.plot)
+    with StopRequest(args.max_steps) as stop, StopFlag() as flag:
+        stop.flag = flag
+        kw = check_sweep(args)
+        dask = scheduler_of(args) is not None
+        try:
+            table = sweep(args.l0, args.pond, args.ensemble, args.out, seed=args.seed,
+                          jitter=args.jitter, t_end=args.t_end, workers=args.workers,
+                          scheduler=scheduler_of(args), scene=args.scene, scene_kwargs=kw,
+                          plot=args.plot, stopped=flag.is_set, stop_event=flag.event,
+                          fn=functools.partial(interruptible_member, flag_path=flag.path,
+                                               event=flag.event if dask else None,
+                                               max_steps=args.max_steps))
+        except KeyboardInterrupt:           # the second signal: stop now
+            members = os.path.join(args.out, "members")
+            kept = len([n for n in os.listdir(members) if n.endswith(".json") and
+                        not n.startswith(".")]) if os.path.isdir(members) else 0
+            print(f"aborted: the running members were abandoned; the {kept} finished "
+                  f"member file(s) in {members} are kept (each written whole); run the "
+                  f"same command again to resume", file=sys.stderr)
+            return EXIT_SIGNAL[signal.SIGINT]
+        finally:
+            stop.flag = None
+        return _said(args, table, stop)
+
+
+def _said(args, table, stop) -> int:
+    """What the sweep says at its end (under the signal handler still), and its status."""
+    import os
+    from mps.cli.run import EXIT_SIGNAL
+
+    def signal_name():
+        return signal.Signals(stop.signal).name if stop.signal is not None else None
+    if "interrupted" in table:
+        i = table["interrupted"]
+        print(f"error: interrupted by {signal_name() or 'a stop request'}: {i['done']} of "
+              f"{i['total']} members are done (kept in {os.path.join(args.out, 'members')}), "
+              f"{i['missing']} to run; the table was not written. To resume, run the same "
+              f"command again: {i['command']}", file=sys.stderr)
+        return EXIT_SIGNAL.get(stop.signal, EXIT_SIGNAL[signal.SIGINT])
     for name in ("convergence.json", "convergence.md") + (("convergence.png",)
                                                            if args.plot else ()):
         print(os.path.join(args.out, name))
@@ -166,6 +211,14 @@ def run_sweep(args):
         print(f"warning: {lost.count('unstable')} member(s) went unstable (deterministic: a "
               f"rerun gives the same; see convergence.json for when and why)",
               file=sys.stderr)
+    if lost.count("step-budget"):
+        print(f"warning: {lost.count('step-budget')} member(s) stopped at their step budget "
+              f"(see convergence.json for when and why; a rerun with a larger --max-steps "
+              f"runs them again)", file=sys.stderr)
+    if stop.signal is not None:             # the signal came after the last member
+        print(f"error: interrupted by {signal_name()} after every member was done: the "
+              f"table is written", file=sys.stderr)
+        return EXIT_SIGNAL[stop.signal]
     return EXIT_OK
 
 

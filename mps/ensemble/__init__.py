@@ -51,15 +51,16 @@ def check_options(count=1, seed=0, jitter=JITTER, workers=None, scheduler=None):
 
 
 def execute(specs, *, workers=None, scheduler=None, fn=run_member, on_result=None,
-            backend="numba", stopped=None):
+            backend="numba", stopped=None, stop_event=None):
     """Run the members ``specs`` and return their records in order.
 
     ``workers``: processes (default: every core; with ``scheduler="local"`` the number of
     Dask workers, default 2).  ``scheduler``: None (this machine's process pool),
     ``"local"`` or ``"tcp://HOST:PORT"`` (Dask).  ``fn`` is the member function (a
     module-level function of one `MemberSpec`); ``on_result(spec, record)`` is called in
-    this process as each member lands.  ``stopped()`` (process pool only): a stop
-    request, `mps.ensemble.interrupt`."""
+    this process as each member lands.  ``stopped()``: a stop request
+    (`mps.ensemble.interrupt`); on Dask the parent then sets the Dask event named
+    ``stop_event`` for members on other machines."""
     if workers is not None:
         check_workers(workers)
     specs = list(specs)
@@ -68,7 +69,7 @@ def execute(specs, *, workers=None, scheduler=None, fn=run_member, on_result=Non
     if scheduler is not None:
         from mps.ensemble.dask_run import run_dask
         return run_dask(specs, fn, scheduler, workers=workers, on_result=on_result,
-                        backend=backend)
+                        backend=backend, stopped=stopped, stop_event=stop_event)
     from mps.ensemble.pool import run_pool
     return run_pool(specs, fn, workers or os.cpu_count() or 1, on_result=on_result,
                     backend=backend, stopped=stopped)
@@ -110,15 +111,16 @@ def _checked_run(run) -> RunSpec:
 
 
 def run_ensemble(run: RunSpec, *, workers=None, scheduler=None, fn=run_member,
-                 tag="", stopped=None, on_result=None) -> dict:
+                 tag="", stopped=None, on_result=None, stop_event=None) -> dict:
     """Run the ``run.count`` members of the ensemble ``run`` (an `mps.run.RunSpec`) and
     return `ensemble_stats` plus ``records`` (each member's full record: hydrographs or
-    gauges, digest, worker facts).  ``stopped`` and ``on_result`` go to `execute`."""
+    gauges, digest, worker facts).  ``stopped``, ``stop_event`` and ``on_result`` go to
+    `execute`."""
     run = _checked_run(run)
     check_options(run.count, run.seed, run.jitter, workers, scheduler)
     specs = member_specs(run, tag=tag)
     recs = execute(specs, workers=workers, scheduler=scheduler, fn=fn, backend=run.backend,
-                   stopped=stopped, on_result=on_result)
+                   stopped=stopped, on_result=on_result, stop_event=stop_event)
     out = ensemble_stats(recs, seed=run.seed, jitter=run.jitter)
     out["records"] = recs
     return out

@@ -14,6 +14,13 @@ scheduler's own retries are switched off (``distributed.scheduler.allowed-failur
 so that "once more" is exact; a remote scheduler applies its own setting (Dask's default
 3) before it gives up on a member, and then this module tries once more.
 A member that raises is reported failed at once (the same spec would raise again).
+
+A stop request (``stopped()`` true: the command line's SIGINT/SIGTERM,
+`mps.ensemble.interrupt`): the parent, which looks every `STOP_POLL` seconds, sets the
+Dask event ``stop_event`` (the members' ``fn`` watches it, and a file on this machine, and
+stops at its next step), retries no member and keeps every record that lands.  The
+workers of `local_cluster` ignore SIGINT and SIGTERM (`WarmPlugin`, ``quiet_signals``): a
+terminal's Ctrl-C reaches the whole process group, and it is the parent that decides.
 """
 from __future__ import annotations
 
@@ -26,6 +33,8 @@ from mps.ensemble.pool import ATTEMPTS, failed_record
 
 #: how long to wait for a scheduler to answer before refusing its address [s]
 CONNECT_TIMEOUT = 4.0
+#: how often the parent looks for a stop request while members run [s]
+STOP_POLL = 0.25
 ADDRESS = re.compile(r"^tcp://[^\s:/]+:\d{1,5}$")
 
 
@@ -93,19 +102,22 @@ def connect(address, workers=None):
     return client, None
 
 
-def run_dask(specs, fn, address, workers=None, on_result=None, backend="numba"):
+def run_dask(specs, fn, address, workers=None, on_result=None, backend="numba",
+             stopped=None, stop_event=None):
     """Run ``fn(spec)`` for every spec on the cluster at ``address``; records in the
-    order of ``specs`` (as `mps.ensemble.pool.run_pool`)."""
-    _import_distributed()
-    from distributed import as_completed
+    order of ``specs`` (as `mps.ensemble.pool.run_pool`).  ``stopped()`` true: the Dask
+    event named ``stop_event`` is set for the members, none is retried (module
+    docstring)."""
+    distributed = _import_distributed()
     from distributed.scheduler import KilledWorker
     specs = list(specs)
     out = [None] * len(specs)
     tries = [0] * len(specs)
     client, cluster = connect(address, workers)
+    told = False
     try:
         from mps.ensemble.dask_plugin import WarmPlugin
-        client.register_plugin(WarmPlugin(backend))
+        client.register_plugin(WarmPlugin(backend, quiet_signals=stopped is not None))
         stamp = f"{time.time_ns():x}"
 
         def submit(k):
@@ -114,27 +126,40 @@ def run_dask(specs, fn, address, workers=None, on_result=None, backend="numba"):
                                  key=f"mps-{stamp}-{specs[k].key}-try{tries[k]}")
 
         futures = {submit(k): k for k in range(len(specs))}
-        pending = as_completed(list(futures))
-        for fut in pending:
-            k = futures.pop(fut)
+        while futures:
+            if stopped is not None and not told and stopped():
+                told = True
+                if stop_event is not None:
+                    distributed.Event(stop_event, client=client).set()
             try:
-                rec = fut.result()
-            except KilledWorker:
-                if tries[k] < ATTEMPTS:
-                    new = submit(k)
-                    futures[new] = k
-                    pending.add(new)
-                    continue
-                rec = failed_record(specs[k], f"its worker died {tries[k]} times", tries[k])
-            except Exception as e:             # the member itself raised: no retry
-                rec = failed_record(specs[k], "".join(
-                    traceback.format_exception_only(type(e), e)).strip(), tries[k])
-            else:
-                rec = dict(rec, attempts=tries[k])
-            out[k] = rec
-            if on_result is not None:
-                on_result(specs[k], rec)
-            fut.release()
+                done = distributed.wait(list(futures), timeout=STOP_POLL,
+                                        return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                continue
+            for fut in done:
+                k = futures.pop(fut)
+                try:
+                    rec = fut.result()
+                except KilledWorker:
+                    if told or (stopped is not None and stopped()):
+                        rec = dict(failed_record(specs[k], "its worker ended after the "
+                                                 "stop request", tries[k]),
+                                   status="interrupted")
+                    elif tries[k] < ATTEMPTS:
+                        futures[submit(k)] = k
+                        continue
+                    else:
+                        rec = failed_record(specs[k], f"its worker died {tries[k]} times",
+                                            tries[k])
+                except Exception as e:             # the member itself raised: no retry
+                    rec = failed_record(specs[k], "".join(
+                        traceback.format_exception_only(type(e), e)).strip(), tries[k])
+                else:
+                    rec = dict(rec, attempts=tries[k])
+                out[k] = rec
+                if on_result is not None:
+                    on_result(specs[k], rec)
+                fut.release()
     finally:
         client.close()
         if cluster is not None:

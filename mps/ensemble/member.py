@@ -158,7 +158,10 @@ def worker_init(t_created=None, backend="numba", quiet_signals=False):
     if quiet_signals:
         import signal
         for s in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(s, signal.SIG_IGN)
+            try:
+                signal.signal(s, signal.SIG_IGN)
+            except ValueError:           # not the main thread (a threads-only Dask worker)
+                break
     t0 = time.time()
     _WORKER.update(pid=os.getpid(), host=socket.gethostname(),
                    start_seconds=(t0 - t_created) if t_created else None)
@@ -239,7 +242,7 @@ def form_record(extra, status, t_reached) -> dict:
 
 
 def run_member(spec: MemberSpec, *, progress=None, cancel=None,
-               keep_result: bool = False, scene=None) -> dict:
+               keep_result: bool = False, scene=None, max_steps=None) -> dict:
     """Run one member and return its record: the spec's index, seed and jitter, status
     ('ok' or 'unstable', with the message), the peaks of `mps.driver.hydrograph.peaks`
     (0.1 s smoothed count form at the scene's inflow and weir sections, as ``python -m
@@ -250,17 +253,38 @@ def run_member(spec: MemberSpec, *, progress=None, cancel=None,
     ``progress`` and ``cancel`` go to `mps.driver.simulate.run` (a cancelled run raises
     `mps.errors.Cancelled`); ``keep_result`` also returns the run's `Result` itself under
     ``"result"`` (snapshots included: e.g. the dashboard animates member 0).  ``scene``:
-    the run spec's scene when the caller has built it already (perturbed here)."""
+    the run spec's scene when the caller has built it already (perturbed here).
+
+    A member under the adaptive step runs under a running step budget
+    (`mps.driver.budget.StepBudget`, capped at ``max_steps``, default its `CAP`): one
+    whose step collapses or whose count passes the budget stops, keeps what it had and is
+    recorded with ``status: "step-budget"`` and the budget's message (when, where, the dt,
+    the limit); every adaptive member's record has the budget's facts (``step_budget``)."""
+    from mps.driver.budget import CAP, StepBudget
+    from mps.driver.gauges import default_gauges
     from mps.driver.simulate import run
-    from mps.errors import SimulationUnstable
+    from mps.errors import Cancelled, SimulationUnstable
     scene = build(spec, scene)
     status, message = "ok", ""
+    budget = StepBudget(spec.t_end, scene.params, CAP if max_steps is None else max_steps) \
+        if scene.params.adaptive_dt else None
+    gauges = None if budget is None else default_gauges(scene, spec.t_end) + [budget]
+
+    def stop():
+        return (cancel is not None and cancel()) or (budget is not None and budget())
     try:
         result = run(scene, spec.t_end, backend=spec.backend, threads=1, progress=progress,
-                     cancel=cancel)
+                     cancel=stop if (cancel is not None or budget is not None) else None,
+                     gauges=gauges)
     except SimulationUnstable as e:
         result, status, message = e.result, "unstable", str(e)
+    except Cancelled as e:
+        if budget is None or not budget.tripped or (cancel is not None and cancel()):
+            raise                               # the caller's own stop
+        result, status, message = e.result, "step-budget", budget.message
     rec = record_of(spec, result, status, message)
+    if budget is not None:
+        rec["step_budget"] = budget.facts()
     if keep_result:
         rec["result"] = result
     return rec

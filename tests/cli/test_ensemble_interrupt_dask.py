@@ -1,0 +1,123 @@
+"""Issue 27, gap 1: ``weir --ensemble K`` on Dask is interrupted like a single run.
+
+SIGINT to the process group (a terminal's Ctrl-C) and SIGTERM with ``--dask local`` (a
+LocalCluster of worker processes the command starts: they are in its process group),
+and SIGINT to the process with ``--scheduler tcp://...`` of a threads-only cluster this
+test starts: the members stop at their next step, the finished member is kept, the
+status is "interrupted", exit 130 / 143, and the folder holds exactly its one set.  One
+Dask worker, so that when member 0 has landed member 1 is running and member 2 waits.
+And `run_dask` itself: a stop request reaches members through the Dask event alone (a
+worker elsewhere cannot see this machine's stop file).
+
+Against the code before this change (4311317): the members on Dask ran on to t_end
+(status ok for all, exit after the whole ensemble), and a Ctrl-C to the group killed the
+local cluster's worker processes.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+ARGS = ["weir", "--l0", "0.04", "--x-end", "7", "--t-end", "0.4", "--backend", "numpy",
+        "--quiet", "--ensemble", "3"]
+HANG = 900          # hang guard of one subprocess on a loaded machine [s]
+
+
+def _spawn(out, extra):
+    return subprocess.Popen([sys.executable, "-m", "mps", *ARGS, *extra, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def _wait_for(p, words):
+    lines = []
+    deadline = time.monotonic() + HANG
+    while time.monotonic() < deadline:
+        line = p.stderr.readline()
+        lines.append(line)
+        if not line or words in line:
+            return lines
+    return lines
+
+
+def _check_set(folder, code, how, err):
+    assert "Traceback" not in err and "aborted" not in err, (how, err)
+    s = json.loads((folder / "summary.json").read_text())
+    assert s["status"] == "interrupted" and "SIG" in s["message"], (how, s["message"])
+    ens = s["ensemble"]
+    status = {m["index"]: m["status"] for m in ens["members"]}
+    assert status[0] == "ok" and ens["finished"] >= 1, (how, status)
+    assert "interrupted" in status.values(), (how, status)
+    assert ens["count"] == 3 and ens["peak_q_weir"]["n"] == ens["finished"]
+    for f in ens["failed"]:
+        assert f["status"] == "interrupted" and "interrupted" in f["message"], (how, f)
+    # the folder is one set: exactly the files its summary names
+    assert sorted(os.listdir(folder)) == sorted(s["files"]), (how, os.listdir(folder))
+    assert (folder / "result.npz").stat().st_size > 0
+
+
+@pytest.fixture(scope="module")
+def threads_cluster():
+    """A Dask cluster of one worker thread in this process (members run here)."""
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                       protocol="tcp://", host="127.0.0.1",
+                                       dashboard_address=None)
+    yield cluster
+    cluster.close()
+
+
+def test_dask_members_stop_at_their_next_step(tmp_path, threads_cluster):
+    cases = {"group": (["--dask", "local", "--workers", "1"], 130),
+             "term": (["--dask", "local", "--workers", "1"], 143),
+             "process": (["--scheduler", threads_cluster.scheduler_address], 130)}
+    procs = {how: _spawn(tmp_path / how, extra) for how, (extra, _) in cases.items()}
+    seen = {how: _wait_for(p, "(1 of 3)") for how, p in procs.items()}
+    for how, p in procs.items():
+        assert any("(1 of 3)" in ln for ln in seen[how]), (how, "".join(seen[how]))
+        time.sleep(0.5)                       # member 1 is running
+        if how == "group":
+            os.killpg(p.pid, signal.SIGINT)
+        elif how == "process":
+            p.send_signal(signal.SIGINT)
+        else:
+            p.send_signal(signal.SIGTERM)
+    for how, p in procs.items():
+        _, err = p.communicate(timeout=HANG)
+        err = "".join(seen[how]) + err
+        assert p.returncode == cases[how][1], (how, err)
+        _check_set(tmp_path / how, cases[how][1], how, err)
+
+
+def _stop_after_first(landed):
+    return lambda: len(landed) >= 1
+
+
+def test_the_stop_reaches_dask_members_through_the_event(threads_cluster, tmp_path):
+    """No stop file on this machine (a worker elsewhere could not see it): the event."""
+    import functools
+    from mps.ensemble.dask_run import run_dask
+    from mps.ensemble.interrupt import StopFlag, interruptible_member
+    from mps.ensemble.member import member_specs
+    from mps.run import make_spec
+    run = make_spec("weir", dict(x_end=7.0), dict(l0=0.1), t_end=0.6, backend="numpy",
+                    count=3)
+    specs = member_specs(run)
+    landed = []
+    with StopFlag() as flag:
+        fn = functools.partial(interruptible_member, flag_path=str(tmp_path / "never"),
+                               event=flag.event)
+        recs = run_dask(specs, fn, threads_cluster.scheduler_address,
+                        on_result=lambda s, r: landed.append(r),
+                        stopped=_stop_after_first(landed), stop_event=flag.event,
+                        backend="numpy")
+        assert not flag.is_set()                  # only the event told them
+    assert recs[0]["status"] == "ok"
+    assert [r["status"] for r in recs[1:]] == ["interrupted"] * 2, recs

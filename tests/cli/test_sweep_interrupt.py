@@ -1,0 +1,115 @@
+"""Issue 27, gap 2: ``python -m mps sweep`` under the signal handler.
+
+SIGINT to the process, SIGINT to its group (a terminal's Ctrl-C) and SIGTERM while the
+second of four members runs (one worker): the running member stops at its next step and
+gets no file, every finished member keeps its file (the resume contract of `mps.sweep`:
+one JSON per member), no table is written, the exit status is 130 / 143 and the message
+says how many members are done and how to resume.  Rerunning the same command then runs
+exactly the missing members (the finished files are not rewritten) and writes the table.
+A second SIGINT aborts and keeps the finished files.
+
+Against the code before this change (4311317): SIGINT to the process raised
+KeyboardInterrupt in the parent ("aborted: nothing written", though the members it had
+were on disk), and SIGTERM killed it with no message at all (exit -15).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+ARGS = ["sweep", "--scene", "class_scene", "--l0", "0.08", "--pond", "both", "--ensemble",
+        "2", "--t-end", "1.5", "--workers", "1", "--no-plot"]
+HANG = 900          # hang guard of one subprocess on a loaded machine [s]
+
+
+def _spawn(out):
+    return subprocess.Popen([sys.executable, "-m", "mps", *ARGS, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def _wait_for(p, words):
+    lines = []
+    deadline = time.monotonic() + HANG
+    while time.monotonic() < deadline:
+        line = p.stderr.readline()
+        lines.append(line)
+        if not line or words in line:
+            return lines
+    return lines
+
+
+def _members(out):
+    folder = out / "members"
+    return {n: (folder / n).read_bytes() for n in sorted(os.listdir(folder))
+            if n.endswith(".json") and not n.startswith(".")}
+
+
+def test_a_signal_mid_sweep_keeps_the_finished_members_and_resume_runs_the_rest(tmp_path):
+    cases = {"process": 130, "group": 130, "term": 143}
+    procs = {how: _spawn(tmp_path / how) for how in cases}
+    seen = {how: _wait_for(p, "1/4 members done") for how, p in procs.items()}
+    for how, p in procs.items():
+        assert any("1/4 members done" in ln for ln in seen[how]), (how, "".join(seen[how]))
+        time.sleep(0.3)                        # the second member is running
+        if how == "group":
+            os.killpg(p.pid, signal.SIGINT)
+        elif how == "process":
+            p.send_signal(signal.SIGINT)
+        else:
+            p.send_signal(signal.SIGTERM)
+    kept = {}
+    for how, p in procs.items():
+        _, err = p.communicate(timeout=HANG)
+        err = "".join(seen[how]) + err
+        assert p.returncode == cases[how], (how, err)
+        assert "Traceback" not in err and "aborted" not in err, (how, err)
+        out = tmp_path / how
+        kept[how] = _members(out)
+        n = len(kept[how])
+        assert 1 <= n < 4, (how, n, err)
+        assert f"{n} of 4 members are done" in err and "resume" in err, (how, err)
+        assert "python -m mps sweep" in err, err
+        assert not (out / "convergence.json").exists()
+        for body in kept[how].values():          # each kept file a whole, finished member
+            assert json.loads(body)["record"]["status"] == "ok"
+    # resume one of them: exactly the missing members run, the kept files stay as they were
+    how = "group"
+    out = tmp_path / how
+    r = subprocess.run([sys.executable, "-m", "mps", *ARGS, "--out", str(out)],
+                       capture_output=True, text=True, timeout=HANG)
+    assert r.returncode == 0, r.stderr
+    n = len(kept[how])
+    assert f"4 members ({n} done earlier, {4 - n} to run)" in r.stderr, r.stderr
+    now = _members(out)
+    assert len(now) == 4 and all(now[k] == v for k, v in kept[how].items())
+    table = json.loads((out / "convergence.json").read_text())
+    assert table["this_run"]["members_run"] == 4 - n
+    row = table["rows"][0]
+    assert row["pond"]["finished"] == 2 and row["no_pond"]["finished"] == 2
+
+
+def test_a_second_sigint_aborts_and_keeps_the_finished_members(tmp_path):
+    out = tmp_path / "o"
+    p = _spawn(out)
+    seen = _wait_for(p, "1/4 members done")
+    assert any("1/4 members done" in ln for ln in seen), "".join(seen)
+    os.killpg(p.pid, signal.SIGINT)
+    seen += _wait_for(p, "SIGINT")
+    try:
+        os.killpg(p.pid, signal.SIGINT)
+        second = True
+    except ProcessLookupError:          # the first stop was done already: nothing to abort
+        second = False
+    _, err = p.communicate(timeout=HANG)
+    err = "".join(seen) + err
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert ("aborted" in err or "members are done" in err) if second else \
+        "members are done" in err, err
+    assert len(_members(out)) >= 1
+    assert not (out / "convergence.json").exists()
