@@ -103,6 +103,29 @@ class StopRequest:
         return False
 
 
+class flag_named:
+    """A ValueError of the scene's option or parameter checks (``slope_deg=-5.0 is out of
+    range...``) names the command line's flag first (``--slope: slope_deg=...``)."""
+
+    def __init__(self, entry):
+        from dataclasses import fields
+        from mps.params import Params
+        self.names = {o.name: "--" + o.flag_name for o in entry.options}
+        for f in fields(Params):
+            self.names.setdefault(f.name, flags.flag_of(f.name))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, e, tb):
+        if kind is not ValueError or str(e).startswith("--"):
+            return False
+        head = str(e).split("=", 1)[0]
+        if head in self.names:
+            raise ValueError(f"{self.names[head]}: {e}") from None
+        return False
+
+
 def run_scene(entry, views, args) -> int:
     """Check, run and write the scene ``entry`` (a `SceneEntry`) with its ``views``."""
     from mps.driver.simulate import run, numba_available
@@ -110,11 +133,13 @@ def run_scene(entry, views, args) -> int:
     from mps.output.fields import field_warnings
     from mps.output.result import OutputFolder, new_run_id
     flags.check_run_flags(args)
-    spec = flags.spec_of(entry, args)
+    with flag_named(entry):
+        spec = flags.spec_of(entry, args)
     folder = OutputFolder(args.out, open=False, flag="--out")     # checked, not made
     with folder, StopRequest(args.max_steps) as stop:
         args.stop_request = stop                # the ensemble's members stop with the run
-        scene = spec.build()
+        with flag_named(entry):
+            scene = spec.build()
         t_end = spec.t_end
         steps = flags.check_times(t_end, scene.params, args.max_steps)
         views.check(scene, t_end, args)
