@@ -71,6 +71,29 @@ def check_pond(pond):
     return pond
 
 
+def check_out(out) -> str:
+    """``out``: a folder path the sweep can make and write into (it, or its nearest
+    existing parent, a folder this user can write; its ``members`` a folder if there),
+    checked before any member runs.  Nothing is created."""
+    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+        raise ValueError(f"out={out!r} must be a folder path")
+    real = os.path.realpath(os.path.abspath(os.fspath(out)))
+    up = real
+    while not os.path.exists(up):
+        up = os.path.dirname(up)
+    if not os.path.isdir(up):
+        raise ValueError(f"out={os.fspath(out)!r}: {up!r} is a file or a device, not a "
+                         f"folder; give a folder")
+    if not os.access(up, os.W_OK | os.X_OK):
+        raise ValueError(f"out={os.fspath(out)!r}: {up!r} is read-only for this user")
+    for name in ("members",):
+        sub = os.path.join(real, name)
+        if os.path.exists(sub) and not os.path.isdir(sub):
+            raise ValueError(f"out={os.fspath(out)!r}: {sub!r} is not a folder (the "
+                             f"sweep keeps one file per member there)")
+    return os.fspath(out)
+
+
 def tag(l0, pond) -> str:
     return f"l0={l0:g}_{'pond' if pond else 'no_pond'}"
 
@@ -189,9 +212,9 @@ def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
         fn = functools.partial(fn, max_steps=check_cap(max_steps))
     specs = plan(l0s, pond, count, seed=seed, jitter=jitter, t_end=t_end, scene=scene,
                  scene_kwargs=scene_kwargs, params=params, backend=backend)
-    if not isinstance(out, (str, os.PathLike)) or not str(out):
-        raise ValueError(f"out={out!r} must be a folder path")
-    out = os.fspath(out)
+    out = check_out(out)
+    if stopped is not None and not callable(stopped):
+        raise ValueError(f"stopped={stopped!r} must be a function or None")
     stream = sys.stderr if stream is None else stream
     done = load_done(out, specs)
     commit, dirty = commit_of_source()

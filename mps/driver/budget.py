@@ -55,6 +55,12 @@ def check_cap(cap) -> int:
 
 def budget_of(t_end: float, params, cap: int = CAP) -> int:
     """The step budget of a run to ``t_end`` under ``params`` (module docstring)."""
+    from mps.params import Params
+    if not isinstance(params, Params):
+        raise ValueError(f"params={params!r} must be a mps.params.Params")
+    if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.floating)) or \
+            not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end={t_end!r} must be a finite time > 0 [s]")
     fixed = math.ceil(t_end / params.dt - 1e-9)
     if not params.adaptive_dt:
         return min(cap, fixed)
@@ -72,9 +78,9 @@ class StepBudget:
     name = "step_budget"
 
     def __init__(self, t_end: float, params, cap: int = CAP, streak: int = STREAK):
-        self.t_end, self.params = float(t_end), params
         self.cap = check_cap(cap)
         self.limit = budget_of(t_end, params, self.cap)
+        self.t_end, self.params = float(t_end), params
         self.streak = int(streak)
         self.k = -1
         self.t = None

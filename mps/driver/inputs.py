@@ -83,8 +83,28 @@ def check_params_arg(params) -> None:
                      f"{type(params).__name__}")
 
 
-def check_run_inputs(scene, t_end, params=None) -> None:
-    """Every check of `run`'s scene and params (``t_end`` is checked by the run itself,
-    which names it)."""
+def check_callbacks(cancel=None, progress=None, gauges=None) -> None:
+    """``cancel`` and ``progress`` None or callable; ``gauges`` None or a list of objects
+    with ``record(t, state)`` and ``series()`` (`mps.driver.gauges`)."""
+    for name, f in (("cancel", cancel), ("progress", progress)):
+        if f is not None and not callable(f):
+            raise ValueError(f"{name}={f!r} must be None or a function ({name}() for cancel, "
+                             f"progress(t, t_end, step, wall_seconds) for progress)")
+    if gauges is None:
+        return
+    if isinstance(gauges, (str, bytes)) or not hasattr(gauges, "__iter__"):
+        raise ValueError(f"gauges={gauges!r} must be None or a list of gauges "
+                         f"(mps.driver.gauges: objects with record(t, state) and series())")
+    for g in gauges:
+        if not (callable(getattr(g, "record", None)) and callable(getattr(g, "series", None))):
+            raise ValueError(f"gauges: {g!r} is not a gauge: a gauge has record(t, state) "
+                             f"and series() (mps.driver.gauges)")
+
+
+def check_run_inputs(scene, t_end, params=None, *, cancel=None, progress=None,
+                     gauges=None) -> None:
+    """Every check of `run`'s scene, params and callbacks (``t_end`` is checked by the run
+    itself, which names it)."""
     check_scene(scene)
     check_params_arg(params)
+    check_callbacks(cancel, progress, gauges)

@@ -161,7 +161,8 @@ def run(scene, t_end: float, *, params=None, backend="auto", gauges=None,
     ``NumpyBackend(solver="dense")`` or `mps.course.student.StudentBackend`, configured
     when it was made.
     """
-    check_run_inputs(scene, t_end, params)      # ValueError naming the argument
+    check_run_inputs(scene, t_end, params, cancel=cancel, progress=progress,
+                     gauges=gauges)             # ValueError naming the argument
     params = scene.params if params is None else params
     if abs(params.l0 - scene.l0) > 1e-12 * scene.l0:
         raise ValueError(f"params.l0={params.l0:g} differs from the scene's l0={scene.l0:g}; "

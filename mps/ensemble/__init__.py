@@ -63,6 +63,10 @@ def execute(specs, *, workers=None, scheduler=None, fn=run_member, on_result=Non
     ``stop_event`` for members on other machines."""
     if workers is not None:
         check_workers(workers)
+    for name, f in (("fn", fn), ("on_result", on_result), ("stopped", stopped)):
+        if (f is not None or name == "fn") and not callable(f):
+            raise ValueError(f"{name}={f!r} must be a function" +
+                             ("" if name == "fn" else " or None"))
     specs = list(specs)
     if not specs:
         return []
