@@ -135,24 +135,55 @@ def same_member(saved, spec) -> bool:
     return saved == spec.to_dict()
 
 
-def load_done(out, specs):
+#: the statuses a member file's record may have (`NOT_KEPT` ones are never written)
+KEPT_STATUSES = ("ok", "unstable")
+
+
+def damaged_record(record) -> str:
+    """Why a member file's record cannot be used ('' when it can): not an object, no
+    known status, a peak that is neither None nor a finite number."""
+    from mps.ensemble.member import PEAK_KEYS
+    if not isinstance(record, dict):
+        return f"its record is a {type(record).__name__}, not an object"
+    if record.get("status") not in KEPT_STATUSES:
+        return f"its record's status {record.get('status')!r} is not one of {KEPT_STATUSES}"
+    for key in PEAK_KEYS:
+        v = record.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or
+                              not math.isfinite(v)):
+            return f"its record's {key} is {v!r}, not a finite number"
+    return ""
+
+
+def load_done(out, specs, stream=None):
     """{spec number: record} of the members already on disk.  A file holding another
     sweep's member (another seed, jitter, t_end, scene...) is refused: ValueError naming
-    ``out``."""
+    ``out``; so is a member's path that is not a file.  A file that cannot be read, or
+    whose record is damaged (`damaged_record`), is computed again (said on ``stream``)."""
     done = {}
+    stream = sys.stderr if stream is None else stream
     for k, spec in enumerate(specs):
         path = member_path(out, spec)
-        if not os.path.exists(path):
+        if not os.path.lexists(path):
             continue
+        if not os.path.isfile(path):
+            raise ValueError(f"out={out!r}: {path} is not a file (a member's record goes "
+                             f"there); move it away or use another out folder")
         try:
             with open(path, encoding="utf-8") as fh:
                 saved = json.load(fh)
         except (OSError, ValueError):
-            continue                               # unreadable: compute it again
-        if not same_member(saved.get("spec"), spec):
+            stream.write(f"sweep: {path} cannot be read: the member is computed again\n")
+            continue
+        if not isinstance(saved, dict) or not same_member(saved.get("spec"), spec):
+            spec_of = saved.get("spec") if isinstance(saved, dict) else saved
             raise ValueError(f"out={out!r} holds a member of another sweep ({path}: "
-                             f"spec {saved.get('spec')} differs from {spec.to_dict()}); "
+                             f"spec {spec_of} differs from {spec.to_dict()}); "
                              f"use another out folder or remove it")
+        why = damaged_record(saved.get("record"))
+        if why:
+            stream.write(f"sweep: {path}: {why}: the member is computed again\n")
+            continue
         done[k] = saved["record"]
     return done
 
@@ -216,7 +247,7 @@ def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
     if stopped is not None and not callable(stopped):
         raise ValueError(f"stopped={stopped!r} must be a function or None")
     stream = sys.stderr if stream is None else stream
-    done = load_done(out, specs)
+    done = load_done(out, specs, stream)
     commit, dirty = commit_of_source()
     todo = [k for k in range(len(specs)) if k not in done]
     stream.write(f"sweep: {len(specs)} members ({len(done)} done earlier, {len(todo)} to "
