@@ -213,6 +213,12 @@ class Progress:
         self.t0 = time.perf_counter()
 
     def __call__(self, spec, rec):
+        if rec.get("status") in NOT_KEPT:          # no file: not done, a rerun runs it
+            self.stream.write(f"sweep: {spec.tag} #{spec.index} {rec.get('status')}, not "
+                              f"kept (a rerun runs it); {self.earlier + self.new}/"
+                              f"{self.total} members done\n")
+            self.stream.flush()
+            return
         self.new += 1
         done = self.earlier + self.new
         wall = time.perf_counter() - self.t0

@@ -56,20 +56,21 @@ def _import_distributed():
     return distributed
 
 
-def local_cluster(workers=2):
+def local_cluster(workers=2, quiet=False):
     """A `LocalCluster` of ``workers`` processes on 127.0.0.1, one thread each, no
     dashboard, and no retries by the scheduler (this module retries a member once).
 
     Where the platform has it, its workers are forked from the process pool's fork
     server (`mps.ensemble.pool.context`: numba's kernels already loaded) instead of
-    spawned; a worker the nanny restarts later is spawned as Dask does by default."""
+    spawned; a worker the nanny restarts later is spawned as Dask does by default.
+    ``quiet``: the fork server starts with SIGINT/SIGTERM blocked
+    (`mps.ensemble.pool.start_fork_server`)."""
     distributed = _import_distributed()
     import dask
-    import multiprocessing.forkserver
-    from mps.ensemble.pool import context
+    from mps.ensemble.pool import context, start_fork_server
     conf = {"distributed.scheduler.allowed-failures": 0}
     if context().get_start_method() == "forkserver":
-        multiprocessing.forkserver.ensure_running()    # with the pool's preload
+        start_fork_server(quiet)                       # with the pool's preload
         conf["distributed.worker.multiprocessing-method"] = "forkserver"
     with dask.config.set(conf):
         return distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
@@ -77,7 +78,7 @@ def local_cluster(workers=2):
                                         dashboard_address=None)
 
 
-def connect(address, workers=None):
+def connect(address, workers=None, quiet=False):
     """(client, cluster or None) for ``address``; an unreachable scheduler is refused
     within `CONNECT_TIMEOUT` seconds with a ValueError naming the address."""
     check_address(address)
@@ -91,7 +92,7 @@ def connect(address, workers=None):
                 from None
     distributed = _import_distributed()
     if address == "local":
-        cluster = local_cluster(workers or 2)
+        cluster = local_cluster(workers or 2, quiet=quiet)
         return distributed.Client(cluster), cluster
     try:
         client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT}s")
@@ -113,7 +114,7 @@ def run_dask(specs, fn, address, workers=None, on_result=None, backend="numba",
     specs = list(specs)
     out = [None] * len(specs)
     tries = [0] * len(specs)
-    client, cluster = connect(address, workers)
+    client, cluster = connect(address, workers, quiet=stopped is not None)
     told = False
     try:
         from mps.ensemble.dask_plugin import WarmPlugin

@@ -44,6 +44,36 @@ def context():
     return mp.get_context("spawn")
 
 
+def start_fork_server(quiet: bool = False) -> None:
+    """Start this process's fork server now (where the platform has one).  ``quiet``:
+    with SIGINT and SIGTERM ignored, which the server (busy with its preload for seconds)
+    and every worker it forks inherit: a terminal's Ctrl-C reaches the whole process
+    group, and it is the parent that decides (`mps.ensemble.interrupt`).  The parent's
+    own handlers are back at once; a signal to it meanwhile is held (blocked, so not
+    discarded) for the few milliseconds of the start and then handled as usual.  A
+    server already running is left as it is."""
+    import multiprocessing.forkserver
+    import signal
+    import threading
+    if context().get_start_method() != "forkserver":
+        return
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    old = {s: signal.getsignal(s) for s in sigs}
+    if not (quiet and threading.current_thread() is threading.main_thread()) or \
+            any(h is None for h in old.values()):
+        multiprocessing.forkserver.ensure_running()
+        return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        for s in sigs:
+            signal.signal(s, signal.SIG_IGN)
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
 def failed_record(spec, message, attempts):
     return dict(index=spec.index, seed=spec.seed, jitter=spec.jitter, tag=spec.tag,
                 status="failed", message=message, attempts=attempts)
@@ -58,6 +88,7 @@ def run_pool(specs, fn, workers: int, on_result=None, backend="numba", stopped=N
     stop through ``fn``'s own cancel)."""
     from mps.ensemble.interrupt import not_started_record
     ctx = context()
+    start_fork_server(quiet=stopped is not None)
     specs = list(specs)
     todo = deque(range(len(specs)))
     tries = [0] * len(specs)

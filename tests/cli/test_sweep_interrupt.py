@@ -113,3 +113,30 @@ def test_a_second_sigint_aborts_and_keeps_the_finished_members(tmp_path):
         "members are done" in err, err
     assert len(_members(out)) >= 1
     assert not (out / "convergence.json").exists()
+
+
+def _session(pid):
+    """Processes still alive in the session the command led (its workers, servers)."""
+    out = subprocess.run(["ps", "-eo", "pid=,sid=,stat="], capture_output=True, text=True)
+    return [ln for ln in out.stdout.splitlines()
+            if ln.split()[1] == str(pid) and not ln.split()[2].startswith("Z")]
+
+
+def test_a_ctrl_c_while_the_workers_start_stops_cleanly(tmp_path):
+    """A Ctrl-C (SIGINT to the group) half a second after the sweep said it starts: the
+    fork server was still loading and died of it (EOFError traceback, exit 1, workers
+    left behind on 4311317 + this branch's first commit); now it ignores the signal, the
+    members stop, nothing is left running."""
+    out = tmp_path / "o"
+    p = _spawn(out)
+    seen = _wait_for(p, "members (0 done earlier")
+    assert any("members (0 done earlier" in ln for ln in seen), "".join(seen)
+    time.sleep(0.5)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=HANG)
+    err = "".join(seen) + err
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "members are done" in err, err
+    assert not (out / "convergence.json").exists()
+    time.sleep(2)
+    assert not _session(p.pid), _session(p.pid)
