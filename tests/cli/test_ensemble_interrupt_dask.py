@@ -121,3 +121,32 @@ def test_the_stop_reaches_dask_members_through_the_event(threads_cluster, tmp_pa
         assert not flag.is_set()                  # only the event told them
     assert recs[0]["status"] == "ok"
     assert [r["status"] for r in recs[1:]] == ["interrupted"] * 2, recs
+
+
+def test_a_second_sigint_aborts_quietly_and_keeps_the_old_set(tmp_path):
+    """Two Ctrl-Cs with ``--dask local``: exit 130, the old set kept, no traceback in
+    stderr (on 4311317 the cluster's workers died of the first Ctrl-C and their
+    KeyboardInterrupt / CancelledError tracebacks were logged there; fixed by the
+    workers ignoring the signals)."""
+    from mps.cli.main import main as cli_main
+    out = tmp_path / "o"
+    assert cli_main(["hydrostatic", "--l0", "0.05", "--t-end", "0.05", "--backend",
+                     "numpy", "--quiet", "--out", str(out)]) == 0
+    old = json.loads((out / "summary.json").read_text())["run_id"]
+    p = _spawn(out, ["--dask", "local", "--workers", "1"])
+    seen = _wait_for(p, "(1 of 3)")
+    assert any("(1 of 3)" in ln for ln in seen), "".join(seen)
+    os.killpg(p.pid, signal.SIGINT)
+    seen += _wait_for(p, "SIGINT")
+    time.sleep(0.2)
+    try:
+        os.killpg(p.pid, signal.SIGINT)
+    except ProcessLookupError:
+        pass
+    _, err = p.communicate(timeout=HANG)
+    err = "".join(seen) + err
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["run_id"] == old or s["status"] == "interrupted"
+    assert sorted(os.listdir(out)) == sorted(s["files"])
