@@ -3,7 +3,7 @@ line's flag, as every other refusal does (``--slope: slope_deg=-5.0 is out of ra
 
 Against 4311317 the message named only the option (``slope_deg=-5.0 is out of range``,
 ``x_end=6.05 m ends inside the weir``): the re-run of the tester's bad-input table found
-6 of 103 refusals that did not name the flag given."""
+6 of 96 refusals that did not name the flag given."""
 from __future__ import annotations
 
 import pytest
