@@ -51,10 +51,11 @@ def _members(out):
 
 def test_a_signal_mid_sweep_keeps_the_finished_members_and_resume_runs_the_rest(tmp_path):
     cases = {"process": 130, "group": 130, "term": 143}
-    procs = {how: _spawn(tmp_path / how) for how in cases}
-    seen = {how: _wait_for(p, "1/4 members done") for how, p in procs.items()}
-    for how, p in procs.items():
-        assert any("1/4 members done" in ln for ln in seen[how]), (how, "".join(seen[how]))
+    kept = {}
+    for how in cases:              # one at a time: each is signalled while it runs
+        p = _spawn(tmp_path / how)
+        seen = _wait_for(p, "1/4 members done")
+        assert any("1/4 members done" in ln for ln in seen), (how, "".join(seen))
         time.sleep(0.3)                        # the second member is running
         if how == "group":
             os.killpg(p.pid, signal.SIGINT)
@@ -62,10 +63,8 @@ def test_a_signal_mid_sweep_keeps_the_finished_members_and_resume_runs_the_rest(
             p.send_signal(signal.SIGINT)
         else:
             p.send_signal(signal.SIGTERM)
-    kept = {}
-    for how, p in procs.items():
         _, err = p.communicate(timeout=HANG)
-        err = "".join(seen[how]) + err
+        err = "".join(seen) + err
         assert p.returncode == cases[how], (how, err)
         assert "Traceback" not in err and "aborted" not in err, (how, err)
         out = tmp_path / how
