@@ -78,10 +78,10 @@ def test_dask_members_stop_at_their_next_step(tmp_path, threads_cluster):
     cases = {"group": (["--dask", "local", "--workers", "1"], 130),
              "term": (["--dask", "local", "--workers", "1"], 143),
              "process": (["--scheduler", threads_cluster.scheduler_address], 130)}
-    procs = {how: _spawn(tmp_path / how, extra) for how, (extra, _) in cases.items()}
-    seen = {how: _wait_for(p, "(1 of 3)") for how, p in procs.items()}
-    for how, p in procs.items():
-        assert any("(1 of 3)" in ln for ln in seen[how]), (how, "".join(seen[how]))
+    for how, (extra, code) in cases.items():     # one at a time: signalled while it runs
+        p = _spawn(tmp_path / how, extra)
+        seen = _wait_for(p, "(1 of 3)")
+        assert any("(1 of 3)" in ln for ln in seen), (how, "".join(seen))
         time.sleep(0.5)                       # member 1 is running
         if how == "group":
             os.killpg(p.pid, signal.SIGINT)
@@ -89,11 +89,10 @@ def test_dask_members_stop_at_their_next_step(tmp_path, threads_cluster):
             p.send_signal(signal.SIGINT)
         else:
             p.send_signal(signal.SIGTERM)
-    for how, p in procs.items():
         _, err = p.communicate(timeout=HANG)
-        err = "".join(seen[how]) + err
-        assert p.returncode == cases[how][1], (how, err)
-        _check_set(tmp_path / how, cases[how][1], how, err)
+        err = "".join(seen) + err
+        assert p.returncode == code, (how, err)
+        _check_set(tmp_path / how, code, how, err)
 
 
 def _stop_after_first(landed):
