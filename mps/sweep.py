@@ -2,8 +2,11 @@
 
 Every member's record lands atomically (written beside, then renamed) as one small JSON
 file ``OUT/members/<l0>_<pond>_<index>.json`` holding its spec and its record; a rerun
-reads them and computes only the members that have none (a failed member leaves no file,
-so a rerun tries it again).  Progress (members done / total, time left) goes to stderr.
+reads them and computes only the members that have none (a failed or interrupted member
+leaves no file, so a rerun tries it again).  A stop request (``stopped()``: the command
+line's SIGINT/SIGTERM, `mps.ensemble.interrupt`) stops the running members at their next
+step; the finished ones are on disk, the table is not written (it would be of a part),
+and `sweep` returns ``{"interrupted": {...}}`` saying how many members are done.  Progress (members done / total, time left) goes to stderr.
 At the end ``OUT/convergence.json``, ``OUT/convergence.md`` (per l0: the peak ratio's mean
 +- sd with and without the pond, the pond effect with its 90% bootstrap interval, the
 inflow peak, the wall time per member) and ``OUT/convergence.png``.
@@ -13,6 +16,7 @@ geometry, fixed dt = 0.001 s, the textbook PPE source) as ``python -m mps weir``
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -32,6 +36,10 @@ from mps.run import NAMED
 SCENES = NAMED      # the --scene names (mps.run.NAMED)
 
 PONDS = {"both": (True, False), "on": (True,), "off": (False,)}
+#: a member record of these statuses gets no file (a rerun runs the member again): its
+#: worker died, it was interrupted, or it stopped at its step budget (a larger budget may
+#: finish it)
+NOT_KEPT = ("failed", "interrupted", "step-budget")
 L0_RANGE = (0.005, 0.2)
 
 
@@ -61,6 +69,29 @@ def check_pond(pond):
     if pond not in PONDS:
         raise ValueError(f"pond={pond!r} must be one of {', '.join(PONDS)}")
     return pond
+
+
+def check_out(out) -> str:
+    """``out``: a folder path the sweep can make and write into (it, or its nearest
+    existing parent, a folder this user can write; its ``members`` a folder if there),
+    checked before any member runs.  Nothing is created."""
+    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+        raise ValueError(f"out={out!r} must be a folder path")
+    real = os.path.realpath(os.path.abspath(os.fspath(out)))
+    up = real
+    while not os.path.exists(up):
+        up = os.path.dirname(up)
+    if not os.path.isdir(up):
+        raise ValueError(f"out={os.fspath(out)!r}: {up!r} is a file or a device, not a "
+                         f"folder; give a folder")
+    if not os.access(up, os.W_OK | os.X_OK):
+        raise ValueError(f"out={os.fspath(out)!r}: {up!r} is read-only for this user")
+    for name in ("members",):
+        sub = os.path.join(real, name)
+        if os.path.exists(sub) and not os.path.isdir(sub):
+            raise ValueError(f"out={os.fspath(out)!r}: {sub!r} is not a folder (the "
+                             f"sweep keeps one file per member there)")
+    return os.fspath(out)
 
 
 def tag(l0, pond) -> str:
@@ -111,24 +142,55 @@ def _as_stored(d):
     return json.loads(json.dumps(d, sort_keys=True))
 
 
-def load_done(out, specs):
+#: the statuses a member file's record may have (`NOT_KEPT` ones are never written)
+KEPT_STATUSES = ("ok", "unstable")
+
+
+def damaged_record(record) -> str:
+    """Why a member file's record cannot be used ('' when it can): not an object, no
+    known status, a peak that is neither None nor a finite number."""
+    from mps.ensemble.member import PEAK_KEYS
+    if not isinstance(record, dict):
+        return f"its record is a {type(record).__name__}, not an object"
+    if record.get("status") not in KEPT_STATUSES:
+        return f"its record's status {record.get('status')!r} is not one of {KEPT_STATUSES}"
+    for key in PEAK_KEYS:
+        v = record.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or
+                              not math.isfinite(v)):
+            return f"its record's {key} is {v!r}, not a finite number"
+    return ""
+
+
+def load_done(out, specs, stream=None):
     """{spec number: record} of the members already on disk.  A file holding another
     sweep's member (another seed, jitter, t_end, scene...) is refused: ValueError naming
-    ``out``."""
+    ``out``; so is a member's path that is not a file.  A file that cannot be read, or
+    whose record is damaged (`damaged_record`), is computed again (said on ``stream``)."""
     done = {}
+    stream = sys.stderr if stream is None else stream
     for k, spec in enumerate(specs):
         path = member_path(out, spec)
-        if not os.path.exists(path):
+        if not os.path.lexists(path):
             continue
+        if not os.path.isfile(path):
+            raise ValueError(f"out={out!r}: {path} is not a file (a member's record goes "
+                             f"there); move it away or use another out folder")
         try:
             with open(path, encoding="utf-8") as fh:
                 saved = json.load(fh)
         except (OSError, ValueError):
-            continue                               # unreadable: compute it again
-        if not same_member(saved.get("spec"), spec):
+            stream.write(f"sweep: {path} cannot be read: the member is computed again\n")
+            continue
+        if not isinstance(saved, dict) or not same_member(saved.get("spec"), spec):
+            spec_of = saved.get("spec") if isinstance(saved, dict) else saved
             raise ValueError(f"out={out!r} holds a member of another sweep ({path}: "
-                             f"spec {saved.get('spec')} differs from {spec.to_dict()}); "
+                             f"spec {spec_of} differs from {spec.to_dict()}); "
                              f"use another out folder or remove it")
+        why = damaged_record(saved.get("record"))
+        if why:
+            stream.write(f"sweep: {path}: {why}: the member is computed again\n")
+            continue
         done[k] = saved["record"]
     return done
 
@@ -158,6 +220,12 @@ class Progress:
         self.t0 = time.perf_counter()
 
     def __call__(self, spec, rec):
+        if rec.get("status") in NOT_KEPT:          # no file: not done, a rerun runs it
+            self.stream.write(f"sweep: {spec.tag} #{spec.index} {rec.get('status')}, not "
+                              f"kept (a rerun runs it); {self.earlier + self.new}/"
+                              f"{self.total} members done\n")
+            self.stream.flush()
+            return
         self.new += 1
         done = self.earlier + self.new
         wall = time.perf_counter() - self.t0
@@ -172,18 +240,27 @@ class Progress:
 def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
           t_end=3.0, workers=None, scheduler=None, scene="weir_surge", scene_kwargs=None,
           params=None, backend="numba", fn=run_member, resamples=2000, plot=True,
-          stream=None) -> dict:
+          stream=None, stopped=None, stop_event=None, max_steps=None) -> dict:
     """Run (or finish) the sweep into ``out`` and write the convergence table; returns the
     table (the content of convergence.json).  Every input is checked before any member
-    starts."""
+    starts.  ``stopped`` and ``stop_event`` go to `mps.ensemble.execute` (``fn`` then
+    watches the same stop, e.g. `mps.ensemble.interrupt.interruptible_member`); a sweep
+    whose members were interrupted returns ``{"interrupted": dict(done, total, missing,
+    command)}`` and writes no table.  ``max_steps``: the cap of each adaptive member's
+    running step budget (`mps.driver.budget`; ``fn`` then takes it as ``max_steps=``); a
+    member stopped by its budget is recorded failed (``status: "step-budget"``, with the
+    message) and gets no file."""
     check_options(count, seed, jitter, workers, scheduler)
+    if max_steps is not None:
+        from mps.driver.budget import check_cap
+        fn = functools.partial(fn, max_steps=check_cap(max_steps))
     specs = plan(l0s, pond, count, seed=seed, jitter=jitter, t_end=t_end, scene=scene,
                  scene_kwargs=scene_kwargs, params=params, backend=backend)
-    if not isinstance(out, (str, os.PathLike)) or not str(out):
-        raise ValueError(f"out={out!r} must be a folder path")
-    out = os.fspath(out)
+    out = check_out(out)
+    if stopped is not None and not callable(stopped):
+        raise ValueError(f"stopped={stopped!r} must be a function or None")
     stream = sys.stderr if stream is None else stream
-    done = load_done(out, specs)
+    done = load_done(out, specs, stream)
     commit, dirty = commit_of_source()
     todo = [k for k in range(len(specs)) if k not in done]
     stream.write(f"sweep: {len(specs)} members ({len(done)} done earlier, {len(todo)} to "
@@ -191,15 +268,21 @@ def sweep(l0s, pond="both", count=8, out="sweep-out", *, seed=0, jitter=JITTER,
     progress = Progress(len(specs), len(done), stream)
 
     def land(spec, rec):
-        if rec.get("status") != "failed":
+        if rec.get("status") not in NOT_KEPT:
             write_json(member_path(out, spec), dict(spec=spec.to_dict(), record=rec,
                                                     commit=commit, dirty=dirty))
         progress(spec, rec)
 
     t0 = time.perf_counter()
     recs = execute([specs[k] for k in todo], workers=workers, scheduler=scheduler, fn=fn,
-                   on_result=land, backend=backend)
+                   on_result=land, backend=backend, stopped=stopped, stop_event=stop_event)
     wall = time.perf_counter() - t0
+    if any(r.get("status") == "interrupted" for r in recs):
+        kept = sum(os.path.exists(member_path(out, s)) for s in specs)
+        return dict(interrupted=dict(
+            done=kept, total=len(specs), missing=len(specs) - kept, members_run=len(todo),
+            wall_seconds=wall, command=command_line(l0s, pond, count, seed, out, t_end=t_end,
+                                                    scene=scene, scene_kwargs=scene_kwargs)))
     for k, rec in zip(todo, recs):
         done[k] = rec
     table = convergence(specs, [done[k] for k in range(len(specs))], seed=seed,
