@@ -110,7 +110,20 @@ class Handler(http.server.SimpleHTTPRequestHandler):
         if why is not None:
             self.send_error(400, f"bad path: {why}")
             return None
+        if not self._inside(self.translate_path(self.path)):
+            # a symbolic link in the folder that leads out of it (other than the ones the
+            # build made, `roots`): not served, as if it were not there
+            self.send_error(404, "File not found")
+            return None
         return super().send_head()
+
+    #: the real folders a served file may lie in (set by `make_server`)
+    roots: tuple = ()
+
+    def _inside(self, path: str) -> bool:
+        real = os.path.realpath(path)
+        return any(real == r or real.startswith(r.rstrip(os.sep) + os.sep)
+                   for r in self.roots)
 
     def list_directory(self, path):
         self.send_error(404, "no directory listings")
@@ -179,6 +192,19 @@ class BoundedServer(http.server.ThreadingHTTPServer):
               f"{type(e).__name__}: {e}", file=sys.stderr)
 
 
+def served_roots(folder) -> tuple:
+    """The real folders files are served from: ``folder`` itself and the targets of the
+    links the build makes in it on purpose (``pyodide-full``, a local Pyodide distribution
+    linked rather than copied, `app.web.pagefiles`).  Any other link that leads out of the
+    folder is not followed (a link to /etc/passwd dropped into the folder stays unserved)."""
+    folder = Path(folder)
+    roots = [os.path.realpath(folder)]
+    full = folder / "pyodide-full"
+    if full.is_symlink() and full.is_dir():
+        roots.append(os.path.realpath(full))
+    return tuple(roots)
+
+
 def make_server(folder=DEFAULT_OUT, port: int = 8000, quiet: bool = False,
                 max_threads: int = MAX_THREADS, idle_timeout: float = IDLE_TIMEOUT,
                 header_timeout: float = HEADER_TIMEOUT):
@@ -194,7 +220,7 @@ def make_server(folder=DEFAULT_OUT, port: int = 8000, quiet: bool = False,
         raise ValueError(f"header_timeout={header_timeout!r} must be in (0, 3600] seconds")
     cls = type("QuietHandler" if quiet else "Handler", (Handler,),
                {"quiet": quiet, "timeout": float(idle_timeout),
-                "header_timeout": float(header_timeout)})
+                "header_timeout": float(header_timeout), "roots": served_roots(folder)})
     handler = functools.partial(cls, directory=os.fspath(folder))
     return BoundedServer(("127.0.0.1", port), handler, max_threads)
 
