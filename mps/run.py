@@ -23,6 +23,7 @@ import hashlib
 import json
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 
 from mps.params import SCHEMES, Params, check_positive
@@ -216,6 +217,10 @@ def make_spec(scene, options=None, params=None, *, changes=None, scheme=None, t_
     Raises ``ValueError`` naming the parameter and its allowed range."""
     from mps.scenes.registry import get
     entry = get(scene)
+    for name, value in (("options", options), ("params", params), ("changes", changes)):
+        if value is not None and not isinstance(value, Mapping):
+            raise ValueError(f"{name}={value!r}: must be a dict of names to values (or None), "
+                             f"not {type(value).__name__}")
     options = dict(options or {})
     known = {o.name: o for o in entry.options}
     unknown = set(options) - set(known)

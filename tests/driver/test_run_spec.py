@@ -71,6 +71,8 @@ def test_a_spec_is_hashable_data_with_one_key():
     (dict(backend="gpu"), "backend"),
     (dict(count=0), "count"), (dict(count=2.5), "count"),
     (dict(seed=-1), "seed"), (dict(jitter=0.2), "jitter"),
+    (dict(options=5), "options"), (dict(params=[("dt", 1e-3)]), "params"),
+    (dict(changes="source=mixed"), "changes"),
 ])
 def test_bad_input_names_the_parameter(kw, name):
     kw = dict(dict(scene="weir"), **kw)
