@@ -165,9 +165,11 @@ class NumbaBackend:
             neighbors.remember(pos, kind, self._ref, self._ghost)
             self.rebuilds += 1
             cap = len(self.cand)
-            if self.threads * width > len(self.tmpj):
-                self.tmpj = np.empty(2 * self.threads * width, np.int32)
-                self.tmpd = np.empty(2 * self.threads * width)
+            # each thread's part of the scratch holds two of the widest rows
+            # (`mps.fast.stages.fluid_row`)
+            if 2 * self.threads * width > len(self.tmpj):
+                self.tmpj = np.empty(4 * self.threads * width, np.int32)
+                self.tmpd = np.empty(4 * self.threads * width)
             if self.threads > 1:
                 threaded.balanced_bounds(self.coff, kind, True, self._bf)
                 threaded.balanced_bounds(self.coff, kind, False, self._ba)

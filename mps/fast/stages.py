@@ -198,8 +198,11 @@ def number_density_and_source(pos, vel, kind, awake, coff, cand, radius, re_n, n
     row i holds first the neighbours closer than ``re_n`` (``off[i]:offn[i]``), then the
     others up to ``radius`` (``offn[i]:off[i+1]``), each group in index order.  Dummies
     get empty rows: nothing is computed *for* a dummy, it only appears as a neighbour.
-    The inner loop branches on the radius test (measured faster here than the branch-free
-    form: it skips a sqrt and a division for the ~30 % of candidates outside).
+    A fluid row compacts its candidates within the radius first and then takes their
+    square roots in a loop of their own (`fluid_row`: its radius test is unpredictable);
+    a wall row branches on the radius test (predictable there, and it skips a sqrt and a
+    division for the ~30 % of candidates outside).  ``tmpj``/``tmpd``: scratch of twice
+    the widest candidate row.
 
     Then n*_i = sum w(r_ij) within re_n over awake j (dummies included); the boundary
     class; the source term (textbook, or with ``mixed`` the Tanaka & Masunaga mix with
@@ -213,13 +216,63 @@ def number_density_and_source(pos, vel, kind, awake, coff, cand, radius, re_n, n
 
 
 @njit(cache=True, error_model="numpy")
+def fluid_row(i, kn, pos, awake, coff, cand, r2, re_n, offn, nbr, inv, tmpj, tmpd):
+    """The neighbour row of a fluid particle i for `number_density_and_source_rows`, in
+    three branch-free passes over its candidates (issue 26; the same bits as the one
+    branching loop it replaced, and 25-40% less CPU time on the fluid rows of the paper
+    scene at l0 = 0.02 m, whose radius test is unpredictable): (1) the candidates within
+    the radius (squared distance below ``r2``, awake) compacted into ``tmpj``/``tmpd``
+    (every candidate written, the end advanced only for those); (2) their distances r =
+    sqrt(d^2), a loop with no branch and no gather; (3) the split at ``re_n``: the near
+    ones written to ``nbr``/``inv`` from ``kn`` on, summing w(r) (Eq. (5)), the others
+    to the scratch's upper half and then after the near ones (``offn[i]`` between).
+    ``tmpj``/``tmpd`` must hold twice the widest candidate row.  Returns (entries end,
+    n*_i)."""
+    x = pos[i, 0]
+    y = pos[i, 1]
+    kc = 0
+    for q in range(coff[i], coff[i + 1]):
+        j = cand[q]
+        dx = pos[j, 0] - x
+        dy = pos[j, 1] - y
+        d2 = dx * dx + dy * dy
+        tmpj[kc] = j
+        tmpd[kc] = d2
+        kc += awake[j] & (d2 < r2)
+    for q in range(kc):
+        tmpd[q] = np.sqrt(tmpd[q])
+    half = tmpj.shape[0] // 2
+    kf = 0
+    s = 0.0
+    for q in range(kc):
+        r = tmpd[q]
+        ir = 1.0 / r
+        near = r < re_n
+        j = tmpj[q]
+        nbr[kn] = j
+        inv[kn] = ir
+        kn += near
+        tmpj[half + kf] = j
+        tmpd[half + kf] = ir
+        kf += 1 - near
+        s += weight(re_n, ir) if near else 0.0
+    offn[i] = kn
+    for q in range(kf):
+        nbr[kn] = tmpj[half + q]
+        inv[kn] = tmpd[half + q]
+        kn += 1
+    return kn, s
+
+
+@njit(cache=True, error_model="numpy")
 def number_density_and_source_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand, radius,
                                    re_n, n0, beta, mixed, gamma, mw, dt, off, offn, nbr, inv,
                                    tmpj, tmpd, n_out, bc, b_all):
     """`number_density_and_source` (Eqs. (4), (5), (8)) for the particles lo..hi-1, their
     neighbours written from ``nbr[kn]`` on (``off[i + 1]`` and ``offn[i]`` for i in
-    lo..hi-1; ``off[lo]`` is the caller's).  Returns (entries end, n_surface, n_inner,
-    n_fluid_inner) of these rows."""
+    lo..hi-1; ``off[lo]`` is the caller's).  Fluid rows by `fluid_row` (so ``tmpj``/``tmpd``
+    hold twice the widest candidate row), wall rows by a branching loop.  Returns (entries
+    end, n_surface, n_inner, n_fluid_inner) of these rows."""
     r2 = radius * radius
     ns = 0
     ni = 0
@@ -228,7 +281,10 @@ def number_density_and_source_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand
         s = 0.0
         ki = kind[i]
         start = kn
-        if awake[i] and ki != DUMMY:
+        if awake[i] and ki == FLUID:
+            kn, s = fluid_row(i, kn, pos, awake, coff, cand, r2, re_n, offn, nbr, inv, tmpj,
+                              tmpd)
+        elif awake[i] and ki != DUMMY:
             x = pos[i, 0]
             y = pos[i, 1]
             kf = 0
@@ -237,9 +293,9 @@ def number_density_and_source_rows(lo, hi, kn, pos, vel, kind, awake, coff, cand
                 dx = pos[j, 0] - x
                 dy = pos[j, 1] - y
                 d2 = dx * dx + dy * dy
-                # a branch on "within radius" (about 70 % of the candidates), so the
-                # sqrt, the division and the stores are skipped for the rest: 9 %
-                # faster than the branch-free loop it replaced, same bits (issue 26)
+                # a wall row: a branch on "within radius" (its candidates are mostly the
+                # wall lattice, so the branch is predictable; 13% faster here than the
+                # compacting loop of `fluid_row`)
                 if awake[j] and d2 < r2:
                     r = np.sqrt(d2)
                     ir = 1.0 / r

@@ -167,7 +167,7 @@ def number_density_and_source(bounds, pos, vel, kind, awake, coff, cand, radius,
 
     Range c writes its neighbours from ``coff[bounds[c]]`` on (a row has no more
     neighbours than candidates, so the ranges cannot overlap), with its own part of the
-    scratch ``tmpj``/``tmpd`` (each part must hold the widest candidate row); the ranges
+    scratch ``tmpj``/``tmpd`` (each part must hold twice the widest candidate row); the ranges
     are then moved down to close the gaps, which gives the serial kernel's ``off``,
     ``offn``, ``nbr`` and ``inv`` exactly.  ``ends`` (length nc) is scratch."""
     nc = bounds.shape[0] - 1

@@ -94,7 +94,8 @@ def test_row_kernels_on_two_ranges_equal_the_serial_ones_bitwise(case):
                       nbr=np.full(cap, -7, np.int32), inv=np.full(cap, np.nan),
                       n_out=np.full(n, np.nan), bc=np.full(n, 9, np.int8),
                       b_all=np.full(n, np.nan))
-        tmpj, tmpd = np.empty(2 * width, np.int32), np.empty(2 * width)
+        # two threads, each part twice the widest row (`mps.fast.stages.fluid_row`)
+        tmpj, tmpd = np.empty(4 * width, np.int32), np.empty(4 * width)
         a = arrays
         args = (pos2, vel2, kind, awake, coff, cand, P.re_lap, P.re_n, C.n0_n, P.beta,
                 P.source == "mixed", P.gamma, P.mixed_weight, P.dt, a["off"], a["offn"],
