@@ -222,10 +222,11 @@ class NumbaBackend:
         if par:
             threaded.viscosity_and_gravity(self._bf, pos, vel, kind, awake, coff, cand,
                                            P.re_lap, coef_visc, self.gx, self.gy, dt, pos1,
-                                           vel1)
+                                           vel1, self.tmpj, self.tmpd)
         else:
             stages.viscosity_and_gravity(pos, vel, kind, awake, coff, cand, P.re_lap,
-                                         coef_visc, self.gx, self.gy, dt, pos1, vel1)
+                                         coef_visc, self.gx, self.gy, dt, pos1, vel1,
+                                         self.tmpj, self.tmpd)
         # 3 at r*
         coff, cand = self.candidate_list(pos1, kind, awake)
         pos2, vel2 = self.pos2, self.vel2

@@ -142,12 +142,16 @@ def candidates(pos, kind, radius, soff, scol, nparts):
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def viscosity_and_gravity(bounds, pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt,
-                          pos_out, vel_out):
+                          pos_out, vel_out, tmpj, tmpd):
     """`mps.fast.stages.viscosity_and_gravity` (stages 1-2, Eqs. (6), (2)) on one thread
-    per range of ``bounds``."""
-    for c in prange(bounds.shape[0] - 1):
+    per range of ``bounds``, each with its own part of the scratch ``tmpj``/``tmpd`` (each
+    part must hold the widest candidate row)."""
+    nc = bounds.shape[0] - 1
+    w = tmpj.shape[0] // nc
+    for c in prange(nc):
         viscosity_and_gravity_rows(bounds[c], bounds[c + 1], pos, vel, kind, awake, coff,
-                                   cand, re, coef, gx, gy, dt, pos_out, vel_out)
+                                   cand, re, coef, gx, gy, dt, pos_out, vel_out,
+                                   tmpj[c * w:(c + 1) * w], tmpd[c * w:(c + 1) * w])
 
 
 @njit(parallel=True, cache=True, error_model="numpy")

@@ -71,10 +71,12 @@ def test_row_kernels_on_two_ranges_equal_the_serial_ones_bitwise(case):
     assert 0 < bf[1] < n and 0 < ba[1] < n                  # two non-empty ranges
     coef = P.nu * 2 * DIM / (C.lambda0 * C.n0_lap)
     out = [np.empty((n, 2)) for _ in range(4)]
+    wide = int(np.max(np.diff(coff)))
+    scratch = np.empty(2 * wide, np.int32), np.empty(2 * wide)     # a part per thread
     stages.viscosity_and_gravity(st.pos, st.vel, kind, awake, coff, cand, P.re_lap, coef,
-                                 be.gx, be.gy, P.dt, out[0], out[1])
+                                 be.gx, be.gy, P.dt, out[0], out[1], *scratch)
     threaded.viscosity_and_gravity(bf, st.pos, st.vel, kind, awake, coff, cand, P.re_lap,
-                                   coef, be.gx, be.gy, P.dt, out[2], out[3])
+                                   coef, be.gx, be.gy, P.dt, out[2], out[3], *scratch)
     assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
     pos1, vel1 = out[0], out[1]
     col = [np.empty((n, 2)) for _ in range(4)]
