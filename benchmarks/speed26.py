@@ -33,6 +33,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 #: the engine as issue 26 was filed (main at its filing)
 FROZEN_COMMIT = "ead98e7"
+#: the engine as the second session on the issue began (main at 4311317): its rows show
+#: what that session's changes alone gave, side by side
+START_COMMIT = "4311317"
 T_END = 3.0
 #: (key, case, tree, l0, Params changes, NumbaBackend keywords, why)
 VARIANTS = [
@@ -44,7 +47,11 @@ VARIANTS = [
      "lever: CG tolerance 1e-4"),
     ("paper 2 threads", "paper", "today", 0.02, {}, dict(threads=2, guard=False),
      "lever: 2 threads, every step threaded (no guard)"),
+    ("paper 4311317", "paper", "commit:" + START_COMMIT, 0.02, {}, {},
+     "main as the second session began (its changes alone: today against this row)"),
     ("class frozen", "class", "frozen", 0.02, {}, {}, "the baseline"),
+    ("class 4311317", "class", "commit:" + START_COMMIT, 0.02, {}, {},
+     "main as the second session began"),
     ("class today", "class", "today", 0.02, {}, {}, "this branch, defaults"),
     ("class cg_tol 1e-4", "class", "today", 0.02, dict(cg_tol=1e-4), {},
      "lever: CG tolerance 1e-4"),
@@ -68,11 +75,14 @@ def frozen_tree(out, commit=FROZEN_COMMIT, root=ROOT):
 
 
 def run_spec(spec, tree, out, timeout=3600):
-    """One run of ``spec`` in its own interpreter on ``tree`` ("today" or "frozen")."""
+    """One run of ``spec`` in its own interpreter on ``tree`` ("today", "frozen", or
+    "commit:REV" for the engine of another commit, unpacked as `frozen_tree` does)."""
     env = dict(os.environ)
     path = [str(ROOT)]
     if tree == "frozen":
         path.insert(0, str(frozen_tree(out)))
+    elif tree.startswith("commit:"):
+        path.insert(0, str(frozen_tree(out, tree.split(":", 1)[1])))
     env["PYTHONPATH"] = os.pathsep.join(path)
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "speed_run.py"),
                         json.dumps(spec)], capture_output=True, text=True, env=env,
@@ -98,9 +108,11 @@ def _load(path):
     return json.loads(path.read_text()) if path.exists() else dict(runs={})
 
 
-def measure(out, repeats=3, t_end=T_END, clicks=True, click_repeats=1, log=print):
+def measure(out, repeats=3, t_end=T_END, clicks=True, click_repeats=1, log=print,
+            only=None):
     """Run every variant ``repeats`` times interleaved, the K = 4 clicks in the first
-    ``click_repeats`` rounds (resumable in OUT/speed26.json)."""
+    ``click_repeats`` rounds (resumable in OUT/speed26.json); ``only``: the keys to run
+    (None: all)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "speed26.json"
@@ -111,6 +123,12 @@ def measure(out, repeats=3, t_end=T_END, clicks=True, click_repeats=1, log=print
     if clicks:
         jobs += [(k, dict(case="ensemble", l0=0.02, t_end=t_end, count=4, workers=2,
                           params=p), tree, click_repeats) for k, tree, p in CLICKS]
+    if only is not None:
+        unknown = set(only) - {k for k, *_ in jobs}
+        if unknown:
+            raise ValueError(f"variants {sorted(unknown)} are not among "
+                             f"{[k for k, *_ in jobs]}")
+        jobs = [j for j in jobs if j[0] in set(only)]
     for r in range(max(repeats, click_repeats if clicks else 0)):
         for key, spec, tree, reps in (jobs if r % 2 == 0 else jobs[::-1]):
             have = runs.setdefault(key, [])
@@ -167,6 +185,9 @@ def rows(data):
             row["speedup_wall"] = base["ms_per_step"] / bst["ms_per_step"]
             row["speedup_cpu"] = (best(runs[f"{case} frozen"], "cpu_ms_per_step")
                                   ["cpu_ms_per_step"] / row["cpu_ms_per_step"])
+        start = best(runs.get(f"{case} {START_COMMIT}", []), "cpu_ms_per_step")
+        if start is not None:
+            row["speedup_cpu_start"] = start["cpu_ms_per_step"] / row["cpu_ms_per_step"]
         if key == "paper today":
             row["target_ms"] = 1.6
             row["meets"] = bool(bst["ms_per_step"] <= 1.6)
@@ -207,14 +228,16 @@ def table(sec):
              "side, interleaved, best of the rounds; wall and CPU ms inside the step; the "
              "load is the 1-minute load average on this 2-core machine during the runs).",
              "", "| variant | N | steps | runs | ms/step | CPU ms/step | CG it/step | x frozen "
-             "(wall / CPU) | peak ratio | load |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"(wall / CPU) | x {START_COMMIT} (CPU) | peak ratio | load |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sec["steps"]:
         sp = (f"{f(r.get('speedup_wall'))} / {f(r.get('speedup_cpu'))}"
               if r.get("speedup_wall") else "-")
         ld = "-" if not r.get("load_1min") else f"{r['load_1min'][0]:.1f}-{r['load_1min'][1]:.1f}"
         lines.append(f"| {r['variant']} | {r['n_particles']} | {r['steps']} | {r['runs']} | "
                      f"{f(r['ms_per_step'], '.3f')} | {f(r['cpu_ms_per_step'], '.3f')} | "
-                     f"{f(r['cg_per_step'])} | {sp} | {f(r['peak_ratio'], '.3f')} | {ld} |")
+                     f"{f(r['cg_per_step'])} | {sp} | {f(r.get('speedup_cpu_start'))} | "
+                     f"{f(r['peak_ratio'], '.3f')} | {ld} |")
     if sec["clicks"]:
         lines += ["", "The K = 4 class click at l0 = 0.02 m (2 workers, 1 thread each; wall "
                   "time of the click, worker start included; target 10 s):", "",
@@ -250,6 +273,8 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=T_END)
     ap.add_argument("--no-clicks", action="store_true")
     ap.add_argument("--click-repeats", type=int, default=1)
+    ap.add_argument("--variants", nargs="+", default=None, metavar="KEY",
+                    help="run only these variants and clicks (default: all)")
     ap.add_argument("--profile", nargs="*", default=[],
                     help="stage profiles (`benchmarks.stage_profile --json`) to add")
     ap.add_argument("--render-only", action="store_true",
@@ -260,7 +285,8 @@ def main(argv=None):
     else:
         data = measure(a.out, a.repeats, a.t_end, clicks=not a.no_clicks,
                        click_repeats=a.click_repeats,
-                       log=lambda m: print(m, file=sys.stderr, flush=True))
+                       log=lambda m: print(m, file=sys.stderr, flush=True),
+                       only=a.variants)
     sec = rows(data)
     sec["profiles"] = [_finite(json.loads(Path(f).read_text())) for f in a.profile]
     (Path(a.out) / "speed26-rows.json").write_text(json.dumps(sec, indent=1))
