@@ -36,6 +36,8 @@ FROZEN_COMMIT = "ead98e7"
 #: the engine as the second session on the issue began (main at 4311317): its rows show
 #: what that session's changes alone gave, side by side
 START_COMMIT = "4311317"
+#: issue 26's targets: paper scene ms per step on one core, the K = 4 class click's wall
+TARGET_MS, TARGET_CLICK_S = 1.6, 10.0
 T_END = 3.0
 #: (key, case, tree, l0, Params changes, NumbaBackend keywords, why)
 VARIANTS = [
@@ -189,8 +191,8 @@ def rows(data):
         if start is not None:
             row["speedup_cpu_start"] = start["cpu_ms_per_step"] / row["cpu_ms_per_step"]
         if key == "paper today":
-            row["target_ms"] = 1.6
-            row["meets"] = bool(bst["ms_per_step"] <= 1.6)
+            row["target_ms"] = TARGET_MS
+            row["meets"] = bool(bst["ms_per_step"] <= TARGET_MS)
         steps.append(row)
     clicks = []
     for key, tree, p in CLICKS:
@@ -204,8 +206,8 @@ def rows(data):
         qm, qsd = _mean_sd(bst["peak_q_weir"])
         clicks.append(dict(variant=key, tree=tree, params=p, count=bst["count"],
                            workers=bst["workers"], threads_per_member=1,
-                           wall_s=bst["wall_s"], target_s=10.0,
-                           meets=bool(bst["wall_s"] <= 10.0),
+                           wall_s=bst["wall_s"], target_s=TARGET_CLICK_S,
+                           meets=bool(bst["wall_s"] <= TARGET_CLICK_S),
                            peak_ratio=m, peak_ratio_sd=sd, peak_q_weir=qm,
                            peak_q_weir_sd=qsd, members_peak_ratio=pr, members_q_weir=q,
                            runs=len(recs), load_1min=bst["load_1min"]))
@@ -219,6 +221,23 @@ def rows(data):
         peaks.append(dict(variant=c["variant"], d_peak_ratio=d, se=float(se),
                           equal=bool(abs(d) <= 2 * se) if se > 0 else bool(d == 0)))
     return dict(frozen_commit=FROZEN_COMMIT, steps=steps, clicks=clicks, lever_peaks=peaks)
+
+
+def targets(sec):
+    """How far each of issue 26's targets is from today's best row: (what, measured,
+    target, factor still to gain; <= 1 means met).  The step is read in CPU ms (the wall
+    time of one step on this shared machine is mostly the other processes' load); the
+    click in wall seconds, as the class sees it."""
+    out = []
+    paper = next((r for r in sec["steps"] if r["variant"] == "paper today"), None)
+    if paper is not None:
+        out.append(("paper scene l0 = 0.02 m, CPU ms per step", paper["cpu_ms_per_step"],
+                    TARGET_MS, paper["cpu_ms_per_step"] / TARGET_MS))
+    click = next((c for c in sec["clicks"] if c["variant"] == "click today"), None)
+    if click is not None:
+        out.append(("K = 4 class click at l0 = 0.02 m, wall s", click["wall_s"],
+                    TARGET_CLICK_S, click["wall_s"] / TARGET_CLICK_S))
+    return out
 
 
 def table(sec):
@@ -248,6 +267,12 @@ def table(sec):
                          f" +- {f(c['peak_ratio_sd'], '.3f')} | {f(c['peak_q_weir'], '.4f')} "
                          f"+- {f(c['peak_q_weir_sd'], '.4f')} | "
                          f"{c['load_1min'][0]:.1f}-{c['load_1min'][1]:.1f} |")
+    tg = targets(sec)
+    if tg:
+        lines += ["", "Targets (issue 26) against today's best run:", ""]
+        for what, got, want, factor in tg:
+            lines.append(f"- {what}: {got:.2f} against {want:g}: "
+                         + ("met" if factor <= 1 else f"missed by {factor:.2f}x"))
     for prof in sec.get("profiles", []):
         lines += ["", f"Profile of today's step ({prof['scene']} scene, l0 = {prof['l0']:g} m, "
                   f"{prof['steps']} steps, {prof['clock']} time: {prof['step_ms']:.3f} ms per "
