@@ -88,12 +88,13 @@ def ensemble_run(spec):
     from mps.ensemble import execute
     from mps.ensemble.member import member_specs
     kw, params = dict(pond=True, slope_deg=10.0, l0=spec["l0"]), dict(spec.get("params") or {})
-    try:                                    # the engine with the run spec (mps.run)
-        from mps.run import named_spec
-    except ImportError:                     # the frozen engine: members named by strings
+    import inspect
+    if "count" in inspect.signature(member_specs).parameters:
+        # the frozen engine (ead98e7 has mps.run, but its members are named by strings)
         specs = member_specs("class_scene", kw, count=spec["count"], t_end=spec["t_end"],
                              seed=0, params=params, tag="pond")
-    else:
+    else:                                   # the engine with the run spec (mps.run)
+        from mps.run import named_spec
         specs = member_specs(named_spec("class_scene", kw, params=params, t_end=spec["t_end"],
                                         count=spec["count"], seed=0), tag="pond")
     load0 = os.getloadavg()[0]
