@@ -32,6 +32,21 @@ preconditioner (I-U)^-1 (I-L)^-1 + Z E^-1 Z^T (twice the iterations of the two-g
 and a separate product A~ z per iteration); CG on A~ with the cycle applied in sweeps
 (`mps.fast.coarse.two_grid`: same iterates, ~25% more per iteration); aggregates of 2 l0
 (fewer iterations, larger E and Y: slower).
+
+Measured in issue 26's second session (paper scene, l0 = 0.02 m) and dropped:
+- a better warm start: the extrapolated start 2 x^k - x^(k-1) leaves a relative residual of
+  about 0.2 (geometric mean over the first 1000 steps; the source term is new every
+  step), so any start saves little: the Galerkin projection onto the last 2 or 3
+  solutions gave 11.99 / 11.94 iterations per step against 12.07, quadratic
+  extrapolation 12.33 (worse);
+- IC(0) on the matrix's own pattern: 24 PCG iterations against symmetric Gauss-Seidel's
+  41 on one system (m = 2118, from zero), but an IC(0) iteration costs a matrix product
+  and two triangular solves (Eisenstat's trick needs the matrix's own off-diagonal), about
+  two Gauss-Seidel iterations: no gain alone, none expected as the two-level smoother;
+- fusing `pcg_two_level`'s vector loops into its sweeps (the prolongation into the
+  backward sweep, q and p.q into the forward one, the restriction scattered into the
+  residual update): the same bits, no faster (2.24 against 2.17 ms per solve, best of
+  40); the restriction scattered instead of gathered was slower still.
 """
 from __future__ import annotations
 
