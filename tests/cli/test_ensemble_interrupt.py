@@ -16,9 +16,9 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
+
+from tests.cli.interrupt_support import spawn, wait_for
 
 
 ARGS = ["weir", "--l0", "0.04", "--x-end", "7", "--t-end", "0.4", "--backend", "numpy",
@@ -27,20 +27,11 @@ HANG = 600          # hang guard of one subprocess on a loaded machine [s]
 
 
 def _spawn(out):
-    return subprocess.Popen([sys.executable, "-m", "mps", *ARGS, "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    return spawn(ARGS, out)
 
 
 def _wait_for(p, words):
-    lines = []
-    deadline = time.monotonic() + HANG
-    while time.monotonic() < deadline:
-        line = p.stderr.readline()
-        lines.append(line)
-        if not line or words in line:
-            return lines
-    return lines
+    return wait_for(p, words, HANG)
 
 
 def _send(p, how):

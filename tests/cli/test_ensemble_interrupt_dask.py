@@ -18,11 +18,11 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
+
+from tests.cli.interrupt_support import spawn, wait_for
 
 distributed = pytest.importorskip("distributed")
 
@@ -32,20 +32,11 @@ HANG = 900          # hang guard of one subprocess on a loaded machine [s]
 
 
 def _spawn(out, extra):
-    return subprocess.Popen([sys.executable, "-m", "mps", *ARGS, *extra, "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    return spawn(ARGS, out, extra)
 
 
 def _wait_for(p, words):
-    lines = []
-    deadline = time.monotonic() + HANG
-    while time.monotonic() < deadline:
-        line = p.stderr.readline()
-        lines.append(line)
-        if not line or words in line:
-            return lines
-    return lines
+    return wait_for(p, words, HANG)
 
 
 def _check_set(folder, code, how, err):

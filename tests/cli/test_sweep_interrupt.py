@@ -21,26 +21,19 @@ import subprocess
 import sys
 import time
 
+from tests.cli.interrupt_support import spawn, wait_for
+
 ARGS = ["sweep", "--scene", "class_scene", "--l0", "0.08", "--pond", "both", "--ensemble",
         "2", "--t-end", "1.5", "--workers", "1", "--no-plot"]
 HANG = 900          # hang guard of one subprocess on a loaded machine [s]
 
 
 def _spawn(out):
-    return subprocess.Popen([sys.executable, "-m", "mps", *ARGS, "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    return spawn(ARGS, out)
 
 
 def _wait_for(p, words):
-    lines = []
-    deadline = time.monotonic() + HANG
-    while time.monotonic() < deadline:
-        line = p.stderr.readline()
-        lines.append(line)
-        if not line or words in line:
-            return lines
-    return lines
+    return wait_for(p, words, HANG)
 
 
 def _members(out):
