@@ -91,6 +91,29 @@ def active_mask(kind, pos, idle, R, out):
             out[i] = near
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def within(i, pos, awake, coff, cand, r2, tmpj, tmpd):
+    """The awake candidates of particle ``i`` closer than sqrt(``r2``), compacted into the
+    scratch: their indices in ``tmpj[:k]``, their distances r in ``tmpd[:k]``; returns k.
+    Every candidate is written and the end advanced only for those inside (no branch),
+    then the square roots are taken in a loop of their own (`fluid_row`,
+    `viscosity_and_gravity_rows`)."""
+    x = pos[i, 0]
+    y = pos[i, 1]
+    kc = 0
+    for q in range(coff[i], coff[i + 1]):
+        j = cand[q]
+        dx = pos[j, 0] - x
+        dy = pos[j, 1] - y
+        d2 = dx * dx + dy * dy
+        tmpj[kc] = j
+        tmpd[kc] = d2
+        kc += awake[j] & (d2 < r2)
+    for q in range(kc):
+        tmpd[q] = np.sqrt(tmpd[q])
+    return kc
+
+
 @njit(cache=True, error_model="numpy")
 def viscosity_and_gravity(pos, vel, kind, awake, coff, cand, re, coef, gx, gy, dt, pos_out,
                           vel_out, tmpj, tmpd):
@@ -120,21 +143,9 @@ def viscosity_and_gravity_rows(lo, hi, pos, vel, kind, awake, coff, cand, re, co
             vel_out[i, 0] = vel[i, 0]
             vel_out[i, 1] = vel[i, 1]
             continue
-        x = pos[i, 0]
-        y = pos[i, 1]
         vix = vel[i, 0]
         viy = vel[i, 1]
-        kc = 0
-        for q in range(coff[i], coff[i + 1]):
-            j = cand[q]
-            dx = pos[j, 0] - x
-            dy = pos[j, 1] - y
-            d2 = dx * dx + dy * dy
-            tmpj[kc] = j
-            tmpd[kc] = d2
-            kc += awake[j] & (d2 < re2)
-        for q in range(kc):
-            tmpd[q] = np.sqrt(tmpd[q])
+        kc = within(i, pos, awake, coff, cand, re2, tmpj, tmpd)
         ax = 0.0
         ay = 0.0
         for q in range(kc):
@@ -239,19 +250,7 @@ def fluid_row(i, kn, pos, awake, coff, cand, r2, re_n, offn, nbr, inv, tmpj, tmp
     to the scratch's upper half and then after the near ones (``offn[i]`` between).
     ``tmpj``/``tmpd`` must hold twice the widest candidate row.  Returns (entries end,
     n*_i)."""
-    x = pos[i, 0]
-    y = pos[i, 1]
-    kc = 0
-    for q in range(coff[i], coff[i + 1]):
-        j = cand[q]
-        dx = pos[j, 0] - x
-        dy = pos[j, 1] - y
-        d2 = dx * dx + dy * dy
-        tmpj[kc] = j
-        tmpd[kc] = d2
-        kc += awake[j] & (d2 < r2)
-    for q in range(kc):
-        tmpd[q] = np.sqrt(tmpd[q])
+    kc = within(i, pos, awake, coff, cand, r2, tmpj, tmpd)
     half = tmpj.shape[0] // 2
     kf = 0
     s = 0.0
