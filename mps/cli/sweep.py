@@ -141,7 +141,7 @@ def add_parser(subparsers):
     p.add_argument("--max-steps", type=int, default=MAX_STEPS, dest="max_steps",
                    help=f"refuse a sweep whose finest member needs more steps, and cap "
                         f"each adaptive member's running step budget (mps.driver.budget: "
-                        f"the steps of water at 20 m/s under the Courant rule) "
+                        f"the steps of water at 21 m/s under the Courant rule) "
                         f"(default {MAX_STEPS:,})")
     p.set_defaults(func=run_sweep, handler=run_sweep)
     return p

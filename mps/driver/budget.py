@@ -15,14 +15,15 @@ The budget of a run to ``t_end`` at particle size l0 and Courant number C:
     budget = min(cap, max(ceil(t_end / dt_max), t_end * SPEED / (C * l0)))
 
 the steps a run needs when the fastest water moves at `SPEED` throughout.  Why SPEED =
-20 m/s: the ladder's members (results/ladder/members: the paper's weir scene, 3 s, the
+21 m/s: the ladder's members (results/ladder/members: the paper's weir scene, 3 s, the
 adaptive step at C = 0.2, dt_max = 1 ms) whose step the Courant rule set (l0 <= 0.02 m;
 at 0.04 m every member took the 1 ms step, exactly 3,000 steps) needed steps * C * l0 /
-t_end, the mean speed the rule stepped them at, of at most `LADDER_SPEED` = 4.92 m/s
-(l0 = 0.01 m: 7,055-7,380 steps; 0.0125 m: at most 5,724; 0.02 m: 3,679), and water
-falling the scene's whole height (about 1.8 m) reaches sqrt(2 g 1.8) = 5.9 m/s.  20 m/s
-is 4x that: every committed ladder member used at most 27% of its budget (0.01 m: 7,380
-of 30,000), 40% at 0.04 m (3,000 of 7,500, the fixed 1 ms floor), so no healthy member is
+t_end, the mean speed the rule stepped them at, of at most `LADDER_SPEED` = 5.02 m/s
+(l0 = 0.00625 m: 11,602-12,052 steps; 0.01 m: 7,006-7,380; 0.0125 m: at most 5,724;
+0.02 m: 3,679), and water falling the scene's whole height (about 1.8 m) reaches
+sqrt(2 g 1.8) = 5.9 m/s.  21 m/s is at least 4x the measured pace: every committed ladder
+member used at most 26% of its budget (0.025 m: 3,256 of 12,600; 0.00625 m: 12,052 of
+50,400; 0.01 m: 7,380 of 31,500), 38% at 0.04 m (3,000 of 7,875, the fixed 1 ms floor), so no healthy member is
 stopped, and a member whose step collapses stops within `STREAK` steps of the collapse
 instead of after hours.  ``cap`` is the command line's step budget (``--max-steps``,
 default `CAP`).
@@ -36,10 +37,10 @@ import numpy as np
 from mps.physics.kinds import FLUID
 
 #: the speed whose Courant steps a run is given [m/s] (module docstring)
-SPEED = 20.0
+SPEED = 21.0
 #: the measured speed of the ladder's worst Courant-stepped member (l0 <= 0.02 m),
 #: steps * courant * l0 / t_end [m/s]
-LADDER_SPEED = 4.92
+LADDER_SPEED = 5.02
 #: a collapsed step is one kept this many steps in a row
 STREAK = 100
 #: the largest budget (the command line's default --max-steps)

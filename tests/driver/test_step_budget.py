@@ -49,7 +49,7 @@ def _feed(budget, dts, speed=1.0):
 
 def test_the_default_budget_leaves_every_ladder_member_far_from_it():
     """Every committed ladder member (3 s, the adaptive step at courant 0.2, dt_max 1 ms)
-    used at most 27% of its budget (40% at 0.04 m, the fixed 1 ms floor); the speed the
+    used at most 26% of its budget (38% at 0.04 m, the fixed 1 ms floor); the speed the
     Courant rule stepped the members at (l0 <= 0.02 m) is the module's LADDER_SPEED."""
     files = sorted(LADDER.glob("*.json"))
     assert files
@@ -71,7 +71,7 @@ def test_the_default_budget_leaves_every_ladder_member_far_from_it():
             worst_fixed = max(worst_fixed, share)
     assert LADDER_SPEED - 0.01 <= worst_speed <= LADDER_SPEED + 0.005   # the docstring's
     assert SPEED >= 4 * LADDER_SPEED
-    assert worst_share <= 0.275 and worst_fixed <= 0.4
+    assert worst_share <= 0.26 and worst_fixed <= 0.4
     # the budget of the finest rung yet to run (0.00625 m) against its expected steps
     p = Params(l0=0.00625, dt=0.001, adaptive_dt=True)
     assert budget_of(3.0, p) >= 3.5 * 3.0 * LADDER_SPEED / (p.courant * p.l0)
@@ -79,7 +79,7 @@ def test_the_default_budget_leaves_every_ladder_member_far_from_it():
 
 def test_the_budget_formula_and_its_cap():
     p = Params(l0=0.01, dt=0.001, adaptive_dt=True)
-    assert budget_of(3.0, p) == 30_000                   # 3 s x 20 m/s / (0.2 x 0.01 m)
+    assert budget_of(3.0, p) == 31_500                   # 3 s x 21 m/s / (0.2 x 0.01 m)
     assert budget_of(3.0, p, cap=1000) == 1000
     assert budget_of(3.0, Params(l0=0.2, dt=0.001, adaptive_dt=True)) == 3000  # t_end / dt
     tiny = Params(l0=0.01, dt=0.001, adaptive_dt=True, courant=1e-9)
@@ -103,7 +103,7 @@ def test_a_steady_step_never_trips_and_a_collapse_trips_within_the_streak():
     k = _feed(b, [4e-4] * 100 + [1e-7] * 10 * STREAK, speed=250.0)
     assert k == 100 + STREAK
     m = b.message
-    for words in ("t=0.0400 s of 3 s", f"step {k:,}", "dt=1e-07 s", "30,000 steps",
+    for words in ("t=0.0400 s of 3 s", f"step {k:,}", "dt=1e-07 s", "31,500 steps",
                   "collapsed", "250 m/s", "x=1 m, y=0.5 m"):
         assert words in m, (words, m)
 
