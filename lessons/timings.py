@@ -126,10 +126,13 @@ def note_line(data) -> str:
         + (f", CPU {r['cpu_seconds']:.0f} s" if r.get("cpu_seconds") is not None else "")
         + f" ({r['utc']} UTC, load {r['load']:.0f})"
         for k, r in sorted(cold.items()) if r.get("ok"))) if cold else ""
+    # above one job per core, other jobs were sharing the machine
+    busy = (" (a shared machine: other jobs were running)"
+            if max(loads) > max(cores) else " (a quiet machine)")
     return (f" measured by `python -m lessons.timings` (lessons/timings.json), {days[0]} to "
             f"{days[-1]} UTC, on {'/'.join(map(str, cores))} cores at a 1-minute load "
-            f"average of {min(loads):.0f}–{max(loads):.0f} at the start of a lesson (a shared "
-            f"machine: other jobs were running); over {PROMISE_S:.0f} s: "
+            f"average of {min(loads):.0f}–{max(loads):.0f} at the start of a lesson"
+            f"{busy}; over {PROMISE_S:.0f} s: "
             f"{', '.join(over) if over else 'none'}; all lessons {total:.0f} s"
             f"{cpu_text}{cold_text}. ")
 
