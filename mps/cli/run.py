@@ -46,6 +46,7 @@ class StopRequest:
         self.projected = None
         #: a `mps.ensemble.interrupt.StopFlag` set by the signal (an ensemble's members)
         self.flag = None
+        self.aborted = False
         self._old = {}
 
     def __call__(self) -> bool:
@@ -84,12 +85,28 @@ class StopRequest:
         if self.flag is not None:
             self.flag.set()                 # the ensemble's members stop at their next step
         if self.signal is not None:
-            raise KeyboardInterrupt         # the second one: stop now
+            self.aborted = True             # seen by `check_abort` even if the raise below
+            raise KeyboardInterrupt         # lands in a finalizer, which swallows it
         self.signal = signum
         print(f"\n{signal.Signals(signum).name}: stopping at the end of this step and "
               f"writing what was recorded (again to abort)", file=sys.stderr)
 
+    def check_abort(self):
+        """Raise KeyboardInterrupt if a second signal came (its own raise may have landed in
+        a weakref callback or finalizer, where Python ignores it): before the write."""
+        if self.aborted:
+            raise KeyboardInterrupt
+
+    def _unraisable(self, info):
+        # a KeyboardInterrupt of the second signal swallowed in a finalizer is not an error
+        # to print (it is acted on by `check_abort`); anything else is reported as usual
+        if info.exc_type is KeyboardInterrupt and self.signal is not None:
+            return
+        self._old_unraisable(info)
+
     def __enter__(self):
+        self._old_unraisable = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
         for s in EXIT_SIGNAL:
             try:
                 self._old[s] = signal.signal(s, self._handle)
@@ -100,6 +117,7 @@ class StopRequest:
     def __exit__(self, *exc):
         for s, h in self._old.items():
             signal.signal(s, h)
+        sys.unraisablehook = self._old_unraisable
         return False
 
 
@@ -213,6 +231,7 @@ def run_scene(entry, views, args) -> int:
             summary.update(status="interrupted", message=text)
             status = EXIT_SIGNAL[stop.signal]
             print(f"error: {text}", file=sys.stderr)
+        stop.check_abort()                     # a second signal: the old set stays
         try:
             paths = write_set(folder, result, summary, views.figures(args))
         except OSError as e:
