@@ -24,7 +24,7 @@ import pytest
 
 from tests.cli.interrupt_support import spawn, wait_for
 
-distributed = pytest.importorskip("distributed")
+import distributed  # noqa: E402,F401  (requirements.txt pins it: a missing Dask fails, never skips)
 
 ARGS = ["weir", "--l0", "0.04", "--x-end", "7", "--t-end", "0.4", "--backend", "numpy",
         "--quiet", "--ensemble", "3"]

@@ -8,6 +8,7 @@ Column j has depth d_j particles: the discharge of window w is d_w l0 u (m^2/s).
 references are that formula (raw forms) and its 0.1 s centred moving average computed
 here by direct summation (smoothed form).
 """
+import os
 from types import SimpleNamespace
 
 import numpy as np
@@ -73,7 +74,10 @@ def path(request, monkeypatch):
     if request.param == "numpy":
         monkeypatch.setattr(loop_kernels, "AVAILABLE", False)
     elif not loop_kernels.AVAILABLE:
-        pytest.skip("numba is not installed: the compiled crossing count is not there")
+        msg = "numba is not installed: the compiled crossing count is not there"
+        if os.environ.get("CI"):
+            pytest.fail(msg + " (requirements.txt pins numba: CI must have it)")
+        pytest.skip(msg)
     return request.param
 
 
