@@ -87,24 +87,42 @@ def aggregate(m, xy, h, agg, cellkey):
 def restrict_lower(m, ptr, mid, col, vs, agg, mc, lzptr, lzcol, lzval, slot):
     """LZ = L Z in CSR (``lzptr, lzcol, lzval``): row k holds, for every aggregate J met
     among k's lower neighbours, the sum of V[k, j] over those j in J (a few entries per
-    row instead of a dozen).  ``slot`` (length mc) is scratch.  Returns nnz(LZ)."""
+    row instead of a dozen), in the order the aggregates are first met, each sum taken in
+    column order.  ``slot`` (length mc) is scratch.  Returns nnz(LZ).
+
+    A row's neighbours come in column order, and neighbours of one aggregate mostly in a
+    run, so the running sum of the current aggregate stays in a register and is stored
+    only when the aggregate changes (issue 26: 145 -> 72 us per system on the paper scene
+    at l0 = 0.02 m, where adding into ``lzval`` at every entry waited on its own store; the
+    same bits, tests/fast/test_twolevel.py holds it to the one-entry-at-a-time sum)."""
     for c in range(mc):
         slot[c] = -1
     p = 0
     lzptr[0] = 0
     for k in range(m):
         start = p
+        cur = -1            # the aggregate whose sum is in acc, stored at lzval[t]
+        t = 0
+        acc = 0.0
         for q in range(ptr[k], mid[k]):
-            # branch-free (the test is unpredictable): a new aggregate takes slot p
             a = agg[col[q]]
-            s = slot[a]
-            new = s < start
-            t = p if new else s
-            lzval[p] = 0.0                # p is free: clearing it never touches an entry
-            lzval[t] += vs[q]
-            lzcol[t] = a
-            slot[a] = t
-            p += new
+            if a != cur:
+                if cur >= 0:
+                    lzval[t] = acc
+                s = slot[a]
+                if s < start:           # first met in this row: a new entry
+                    s = p
+                    lzcol[p] = a
+                    slot[a] = p
+                    p += 1
+                    acc = 0.0
+                else:                   # met before in this row: go on with its sum
+                    acc = lzval[s]
+                t = s
+                cur = a
+            acc += vs[q]
+        if cur >= 0:
+            lzval[t] = acc
         lzptr[k + 1] = p
     return p
 

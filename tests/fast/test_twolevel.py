@@ -211,3 +211,52 @@ def test_preconditioner_is_the_symmetric_two_grid_cycle(tank):
     assert np.allclose(z, y3, rtol=0, atol=1e-10 * np.abs(y3).max())
     assert np.allclose(az, At @ y3, rtol=0, atol=1e-10 * np.abs(az).max())
     assert abs(rz - r @ y3) <= 1e-10 * abs(rz)
+
+
+def _lz_reference(m, ptr, mid, col, vs, agg):
+    """Y = L Z one entry at a time, in plain Python: for each row, the aggregates in the
+    order they are first met, each sum taken in column order (what `restrict_lower`
+    promises, bit for bit)."""
+    lzptr, lzcol, lzval = [0], [], []
+    for k in range(m):
+        where = {}
+        for q in range(ptr[k], mid[k]):
+            a = int(agg[col[q]])
+            if a not in where:
+                where[a] = len(lzcol)
+                lzcol.append(a)
+                lzval.append(0.0)
+            lzval[where[a]] += float(vs[q])
+        lzptr.append(len(lzcol))
+    return np.array(lzptr), np.array(lzcol), np.array(lzval)
+
+
+@pytest.mark.parametrize("name", ["weir", "tank"])
+@pytest.mark.parametrize("cells", [2.0, 4.0])
+def test_restrict_lower_is_the_plain_sum_bitwise(name, cells, request):
+    """`restrict_lower` keeps a run of one aggregate's entries in a register (issue 26):
+    its Y = L Z must be the entry-by-entry sum exactly (same entries, same order, same
+    bits), including rows that come back to an aggregate met earlier in the row."""
+    s = request.getfixturevalue(name)
+    m = s["m"]
+    w = TwoLevelWork()
+    w.ensure(m, s["ptr"][m])
+    mc = coarse.aggregate(m, s["xy"], cells * s["l0"], w.agg, w.key)
+    nlz = coarse.restrict_lower(m, s["ptr"], s["mid"], s["col"], s["vs"], w.agg, mc,
+                                w.lzptr, w.lzcol, w.lzval, w.slot)
+    lzptr, lzcol, lzval = _lz_reference(m, s["ptr"], s["mid"], s["col"], s["vs"], w.agg)
+    assert nlz == len(lzcol)
+    assert np.array_equal(w.lzptr[:m + 1], lzptr)
+    assert np.array_equal(w.lzcol[:nlz], lzcol)
+    assert np.array_equal(w.lzval[:nlz], lzval)          # bitwise, not allclose
+    # the case the register must get right: a row that meets an aggregate again after
+    # another one (its sum resumed from the stored value)
+    back = 0
+    for k in range(m):
+        seen, last = set(), -1
+        for q in range(s["ptr"][k], s["mid"][k]):
+            a = w.agg[s["col"][q]]
+            back += a != last and a in seen
+            seen.add(a)
+            last = a
+    assert back > 0
