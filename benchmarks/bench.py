@@ -96,8 +96,8 @@ def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy
         threads = 2 if (os.cpu_count() or 1) >= 2 else 1
     if "numba" in backends:
         import numba
-        from mps.fast.threaded import prefer_passive_wait
-        prefer_passive_wait()          # before numba starts its threads: they sleep, not spin
+        from mps.fast.threaded import prefer_short_wait
+        prefer_short_wait()            # before numba starts its threads: a short spin, then sleep
         nthreads = numba.get_num_threads()
         threads = min(threads, numba.config.NUMBA_NUM_THREADS)
     load0 = _load()

@@ -8,8 +8,8 @@ meanwhile (`benchmarks.timing.machine_load`; the hog itself counts as one), the 
 average, numba's threading layer, the OpenMP wait policy and what the guard did.
 
 Each OpenMP wait policy of `POLICIES` runs in a child process of its own (libgomp reads
-the policy once): the engine's passive wait (`mps.fast.threaded.prefer_passive_wait`)
-and libgomp's default spin-wait, the cause of the collapse.  Measured on this 2-vCPU VM
+the policy once): the engine's short spin (`mps.fast.threaded.prefer_short_wait`), the
+passive wait it used before, and libgomp's default spin-wait, the cause of the collapse.  Measured on this 2-vCPU VM
 (one parallel region of two halves of a loop, 2,000 calls; serial: the same loop on one
 thread), load ~8: 65 us serial; on two threads 1.3-1.8 ms spinning and 11-13 ms beside
 the hog, against 0.10-0.11 and 0.20-0.26 ms with passive threads (numba's workqueue
@@ -23,6 +23,8 @@ import os
 import subprocess
 import sys
 import time
+
+from mps.fast.threaded import SPIN_COUNT
 
 HOG_CODE = "while True:\n    pass\n"
 #: simulated time of the hog rows [s] (short: a threaded run that collapses takes ~10x)
@@ -60,6 +62,16 @@ def _timed_run(t_end, threads, guard):
     return wall, res.meta["status"], report
 
 
+def wait_policy(env):
+    """The OpenMP wait policy ``env`` asks libgomp for, in words: ``OMP_WAIT_POLICY`` if
+    set, else the spin count of ``GOMP_SPINCOUNT``, else libgomp's default."""
+    if "OMP_WAIT_POLICY" in env:
+        return env["OMP_WAIT_POLICY"]
+    if "GOMP_SPINCOUNT" in env:
+        return f"spin {env['GOMP_SPINCOUNT']}"
+    return "(libgomp default)"
+
+
 def _one_row(case, t_end, threads, rounds, log):
     """``rounds`` rounds of the serial, threaded and guarded runs in turns (the machine
     drifts: each round's ratios are taken within the round, the row gives their median
@@ -88,17 +100,19 @@ def _one_row(case, t_end, threads, rounds, log):
                 others_cpus=load["others_cpus"], steal_cpus=load["steal_cpus"],
                 loadavg_before=l0, loadavg_after=os.getloadavg()[0],
                 threading_layer=layer_name(),
-                omp_wait_policy=os.environ.get("OMP_WAIT_POLICY", "(libgomp default)"),
+                omp_wait_policy=wait_policy(os.environ),
                 guard=guards[-1] if guards else "", guards=guards)
 
 
 #: the OpenMP wait policies compared, each in a process of its own (libgomp reads it once,
-#: when numba starts its threads): the engine's (`mps.fast.threaded.prefer_passive_wait`)
-#: and libgomp's default spin-wait, spelled out as its default spin count
-POLICIES = {"passive": {"OMP_WAIT_POLICY": "PASSIVE"},
+#: when numba starts its threads): the engine's (`mps.fast.threaded.prefer_short_wait`),
+#: the passive wait it used before (issue 21 to 26) and libgomp's default spin-wait,
+#: spelled out as its default spin count
+POLICIES = {"short": {"GOMP_SPINCOUNT": str(SPIN_COUNT)},
+            "passive": {"OMP_WAIT_POLICY": "PASSIVE"},
             "spin": {"GOMP_SPINCOUNT": "300000"}}
 #: rounds of each policy's runs (the spin policy's unguarded threaded run collapses, ~30x)
-ROUNDS = {"passive": 3, "spin": 1}
+ROUNDS = {"short": 3, "passive": 3, "spin": 1}
 
 
 def policy_rows(t_end=HOG_T_END, threads=2, rounds=1, log=print):
@@ -154,8 +168,9 @@ def markdown(rows):
              "Guarded: the backend times its steps and steps serially while threads lose "
              "(`mps.fast.thread_guard`). Other CPUs: the mean number of CPUs other "
              "processes kept busy during the row's runs (the hog counts as one).", "",
-             "Wait: the OpenMP wait policy (passive: the engine's, threads sleep; spin: "
-             "libgomp's default). Walls: the median of the rounds; ratios: the median of "
+             "Wait: the OpenMP wait policy (short, spin 3000: the engine's, a waiting thread "
+             "spins briefly, then sleeps; passive: it sleeps at once, the engine's before "
+             "issue 26; spin 300000: libgomp's default). Walls: the median of the rounds; ratios: the median of "
              "each round's ratio (runs of a round in turns). Guard: what it did in the last "
              "guarded run.", "",
              "| case | threads | serial [s] | threaded [s] | guarded [s] | threaded / "

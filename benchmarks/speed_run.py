@@ -41,7 +41,9 @@ class Timed:
 
 def scene_of(spec):
     from mps.scenes.weir import class_scene, weir_surge
-    sc = weir_surge(l0=spec["l0"]) if spec["case"] == "paper" else class_scene(l0=spec["l0"])
+    # "member": the ladder's member, the paper scene with its params (adaptive_dt)
+    sc = (weir_surge(l0=spec["l0"]) if spec["case"] in ("paper", "member")
+          else class_scene(l0=spec["l0"]))
     if spec.get("params"):
         sc = sc.with_params(**spec["params"])
     return sc
@@ -57,7 +59,8 @@ def one_run(spec):
     kw = dict(spec.get("backend") or {})
     if kw.get("threads", 1) > 1:
         from mps.fast import threaded
-        threaded.prefer_passive_wait()
+        # the frozen tree has the passive wait of its day, today's tree the short spin
+        (getattr(threaded, "prefer_short_wait", None) or threaded.prefer_passive_wait)()
     # the compiled kernels loaded from the cache (and the threads started) outside the time
     warm = NumbaBackend(sc, sc.params, Constants.of(sc.params), **kw)
     run(sc, 5 * sc.params.dt, backend=warm, snapshot_interval=1.0)

@@ -84,7 +84,7 @@ class NumbaBackend:
                     f"threads={threads} is more than numba's {numba.config.NUMBA_NUM_THREADS}"
                     f" (NUMBA_NUM_THREADS): threads must be in [1, "
                     f"{numba.config.NUMBA_NUM_THREADS}] in this process")
-            threaded.prefer_passive_wait()
+            threaded.prefer_short_wait()
         self.threads = int(threads)
         if isinstance(guard, ThreadGuard):
             self.guard = guard if self.threads > 1 else None

@@ -6,7 +6,8 @@ row stage), and a region ends when its slowest thread does.  When another proces
 a core, one of the two threads waits behind it at every region: measured on this 2-vCPU
 VM (class scene, 100 steps, a busy-loop subprocess beside the run), numba's OpenMP layer
 with its default spin-wait took 36-44 s where the serial run took 1.4-2.0 s (20-30x);
-with ``OMP_WAIT_POLICY=PASSIVE`` (`mps.fast.threaded.prefer_passive_wait`) 0.3-1.1 s,
+with ``OMP_WAIT_POLICY=PASSIVE`` 0.3-1.1 s (the engine now spins briefly first,
+`mps.fast.threaded.prefer_short_wait`),
 numba's workqueue layer 1.5-3.4 s.  No layer is safe from a machine that is busier than
 it has cores, so the backend times its own steps and steps serially while threads lose.
 

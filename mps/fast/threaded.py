@@ -34,13 +34,23 @@ page, the lessons, the benchmark's ladders): on a machine shared with other work
 browser, a notebook kernel, another run, another tenant of the host) a descheduled
 thread stalls the whole step.
 
-Two defences against that (issue 21).  (1) `prefer_passive_wait`: numba picks its OpenMP
+Two defences against that (issue 21).  (1) `prefer_short_wait`: numba picks its OpenMP
 layer here (GNU libgomp), whose threads spin up to ~300,000 times at each region's end
 before they sleep; beside a busy process the spinning thread takes the time slices its
 partner needs, and a step took 20-30x the serial time (measured, class scene beside a
 busy loop, see `mps.fast.thread_guard`).  With ``OMP_WAIT_POLICY=PASSIVE`` a waiting
 thread sleeps at once: 0.3-1.1x.  (2) The backend's `mps.fast.thread_guard.ThreadGuard`
 times its steps and steps serially while threads lose.
+
+Why a short spin, not the passive wait (issue 26, third session).  A sleeping thread must
+be woken at each of the step's ~40 parallel regions, and on this VM a wake-up costs tens
+of microseconds: on a quiet machine (load < 1.5, paper scene at l0 = 0.02 m, 1.5 s, best
+of 3 interleaved runs each) the passive wait gave 4.42 ms per step against 4.91 serial
+(1.11x); ``GOMP_SPINCOUNT`` 1000 / 3000 / 10000 (spin that many times, then sleep) gave
+3.77 / 3.74 / 3.77 ms (1.30-1.31x), 3000 with the least CPU time (5.68 against 7.4 ms of
+CPU per step at 10000).  Beside a CPU hog the unguarded threaded run with 3000 took
+2.35x the serial one and the guarded one 0.84x (`benchmarks.hog`): the guard, not the
+wait policy, is what keeps a loaded machine safe, and the short spin costs it nothing.
 """
 from __future__ import annotations
 
@@ -56,9 +66,15 @@ from mps.fast.stages import (viscosity_and_gravity_rows, collision_rows,
 from mps.physics.kinds import FLUID
 
 
-def prefer_passive_wait(environ=None):
-    """Ask OpenMP's threads to sleep, not spin, while they wait (``OMP_WAIT_POLICY=PASSIVE``
-    in the process environment, read by libgomp when numba first starts its threads).
+#: libgomp's spin count before a waiting thread sleeps (``GOMP_SPINCOUNT``), asked for by
+#: `prefer_short_wait` (see the module docstring for the measurements behind 3000)
+SPIN_COUNT = 3000
+
+
+def prefer_short_wait(environ=None):
+    """Ask OpenMP's threads to spin only briefly, then sleep, while they wait
+    (``GOMP_SPINCOUNT`` = `SPIN_COUNT` in the process environment, read by libgomp when
+    numba first starts its threads; its default spins 100 times longer).
 
     Done only if nobody chose a wait policy (``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` set:
     theirs is kept) and numba has not started its threads yet (the policy is read once);
@@ -67,7 +83,7 @@ def prefer_passive_wait(environ=None):
     env = os.environ if environ is None else environ
     if "OMP_WAIT_POLICY" in env or "GOMP_SPINCOUNT" in env or layer_name() is not None:
         return False
-    env["OMP_WAIT_POLICY"] = "PASSIVE"
+    env["GOMP_SPINCOUNT"] = str(SPIN_COUNT)
     return True
 
 

@@ -445,18 +445,20 @@ def test_backend_refuses_a_bad_guard():
         NumbaBackend(scene, P, Constants.of(P), threads=2, guard="yes")
 
 
-def test_passive_wait_is_asked_for_only_where_nobody_chose():
+def test_short_wait_is_asked_for_only_where_nobody_chose():
     import os
     import subprocess
     import sys
     for given in ({"OMP_WAIT_POLICY": "ACTIVE"}, {"GOMP_SPINCOUNT": "1000"}):
         env = dict(given)
-        assert threaded.prefer_passive_wait(env) is False and env == given
+        assert threaded.prefer_short_wait(env) is False and env == given
     # in a fresh process (numba's threads not started yet) it is set, and only then
     code = ("import os; from mps.fast import threaded; e = {}; "
-            "print(threaded.prefer_passive_wait(e), e.get('OMP_WAIT_POLICY'))")
+            "print(threaded.prefer_short_wait(e), e.get('GOMP_SPINCOUNT'), "
+            "e.get('OMP_WAIT_POLICY'))")
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY",
                                                               "GOMP_SPINCOUNT")}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        env=env, timeout=300)                 # hang guard
-    assert p.returncode == 0 and p.stdout.split() == ["True", "PASSIVE"], p.stderr
+    assert p.returncode == 0 and p.stdout.split() == ["True", str(threaded.SPIN_COUNT),
+                                                      "None"], p.stderr
