@@ -14,8 +14,11 @@ included.  No test asserts a time: the rows are what the machine gave, with its 
 
 Rows (`VARIANTS`): the paper scene (full channel, l0 = 0.02 m, fixed 1 ms, 3 s) and the
 class geometry at l0 = 0.02 m (single run, and the K = 4 click on 2 workers), frozen and
-today; the levers alone on today's engine (the CG tolerance, 2 threads).  The levers
-that change the flow are judged by their peaks over the K = 4 ensembles (`lever_peaks`).
+today; a member of the ladder's finest rung (l0 = 0.00625 m, adaptive step, one round:
+`MAX_ROUNDS`); the levers alone on today's engine (the CG tolerance, 2 threads with the
+engine's short spin and with the passive wait it used before: `VARIANT_ENV`).  The levers
+that change the flow are judged by their peaks over the K = 4 clicks (`lever_peaks`) and,
+with ``--levers``, over K = 8 members of the ladder's 0.02 m rung (`benchmarks.levers`).
 Results are written to OUT/speed26.json, resumable: a run already there is not redone.
 """
 from __future__ import annotations
@@ -49,6 +52,8 @@ VARIANTS = [
      "lever: CG tolerance 1e-4"),
     ("paper 2 threads", "paper", "today", 0.02, {}, dict(threads=2, guard=False),
      "lever: 2 threads, every step threaded (no guard)"),
+    ("paper 2 threads passive", "paper", "today", 0.02, {}, dict(threads=2, guard=False),
+     "the same with the passive wait the engine used before (OMP_WAIT_POLICY=PASSIVE)"),
     ("paper 4311317", "paper", "commit:" + START_COMMIT, 0.02, {}, {},
      "main as the second session began (its changes alone: today against this row)"),
     ("class frozen", "class", "frozen", 0.02, {}, {}, "the baseline"),
@@ -57,7 +62,16 @@ VARIANTS = [
     ("class today", "class", "today", 0.02, {}, {}, "this branch, defaults"),
     ("class cg_tol 1e-4", "class", "today", 0.02, dict(cg_tol=1e-4), {},
      "lever: CG tolerance 1e-4"),
+    ("member frozen", "member", "frozen", 0.00625, dict(adaptive_dt=True), {},
+     "the finest ladder rung's member (paper scene, adaptive step): the baseline"),
+    ("member today", "member", "today", 0.00625, dict(adaptive_dt=True), {},
+     "the finest ladder rung's member, this branch"),
 ]
+#: variants run at most this many rounds (a member of the finest ladder rung, l0 =
+#: 0.00625 m: 22,763 particles, ~12,000 adaptive steps, some 5 min each on this machine)
+MAX_ROUNDS = {"member frozen": 1, "member today": 1}
+#: the process environment of a variant's runs, on top of this one's
+VARIANT_ENV = {"paper 2 threads passive": {"OMP_WAIT_POLICY": "PASSIVE"}}
 #: the K = 4 clicks (key, tree, Params changes)
 CLICKS = [("click frozen", "frozen", {}), ("click today", "today", {}),
           ("click cg_tol 1e-4", "today", dict(cg_tol=1e-4)),
@@ -86,6 +100,7 @@ def run_spec(spec, tree, out, timeout=3600):
     elif tree.startswith("commit:"):
         path.insert(0, str(frozen_tree(out, tree.split(":", 1)[1])))
     env["PYTHONPATH"] = os.pathsep.join(path)
+    env.update(spec.get("env") or {})
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "speed_run.py"),
                         json.dumps(spec)], capture_output=True, text=True, env=env,
                        timeout=timeout, cwd=str(out))
@@ -120,7 +135,9 @@ def measure(out, repeats=3, t_end=T_END, clicks=True, click_repeats=1, log=print
     path = out / "speed26.json"
     data = _load(path)
     runs = data["runs"]
-    jobs = [(k, dict(case=c, l0=l0, t_end=t_end, params=p, backend=b), tree, repeats)
+    jobs = [(k, dict(case=c, l0=l0, t_end=t_end, params=p, backend=b,
+                     **({"env": VARIANT_ENV[k]} if k in VARIANT_ENV else {})), tree,
+             min(repeats, MAX_ROUNDS.get(k, repeats)))
             for k, c, tree, l0, p, b, _ in VARIANTS]
     if clicks:
         jobs += [(k, dict(case="ensemble", l0=0.02, t_end=t_end, count=4, workers=2,
@@ -288,6 +305,8 @@ def table(sec):
         for p in sec["lever_peaks"]:
             lines.append(f"- {p['variant']}: {p['d_peak_ratio']:+.3f} +- {p['se']:.3f} "
                          f"({'within' if p['equal'] else 'outside'} 2 standard errors)")
+    from benchmarks.levers import table as lever_table
+    lines += lever_table(sec.get("lever_ensembles") or [])
     return "\n".join(lines) + "\n"
 
 
@@ -302,6 +321,9 @@ def main(argv=None):
                     help="run only these variants and clicks (default: all)")
     ap.add_argument("--profile", nargs="*", default=[],
                     help="stage profiles (`benchmarks.stage_profile --json`) to add")
+    ap.add_argument("--levers", default=None, metavar="FILE",
+                    help="the levers judged over ensembles (`benchmarks.levers`' levers.json)"
+                         " to add to the section")
     ap.add_argument("--render-only", action="store_true",
                     help="no new runs: the rows of the runs already in OUT/speed26.json")
     a = ap.parse_args(argv)
@@ -314,6 +336,8 @@ def main(argv=None):
                        only=a.variants)
     sec = rows(data)
     sec["profiles"] = [_finite(json.loads(Path(f).read_text())) for f in a.profile]
+    if a.levers:
+        sec["lever_ensembles"] = _finite(json.loads(Path(a.levers).read_text()))
     (Path(a.out) / "speed26-rows.json").write_text(json.dumps(sec, indent=1))
     # a bench.json of this section alone, for ``python -m mps report --adopt bench FILE``
     rounds = [r["round"] for recs in data["runs"].values() for r in recs if "round" in r]

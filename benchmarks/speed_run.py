@@ -79,6 +79,11 @@ def one_run(spec):
         e = weir_measures(sc, res)
         rec.update(peak_ratio=e["peak_ratio"], peak_q_weir=e["peak_q_weir"],
                    peak_q_in=e["peak_q_in"])
+    if kw.get("threads", 1) > 1:
+        # the OpenMP wait policy the threads ran with (read once, when they started)
+        rec["wait_policy"] = (os.environ.get("OMP_WAIT_POLICY")
+                              or (f"spin {os.environ['GOMP_SPINCOUNT']}"
+                                  if "GOMP_SPINCOUNT" in os.environ else "(libgomp default)"))
     guard = getattr(timed.inner, "guard", None)
     if guard is not None:
         rec["guard"] = guard.report().get("summary")

@@ -93,3 +93,46 @@ def test_stage_profile_changes_no_bit_and_restores_the_stages():
     assert totals["7-8 assembly"] > 0
     for k in ("pos", "vel", "p"):
         assert np.array_equal(plain.snapshots[k], timed.snapshots[k])
+
+
+def test_measure_caps_the_member_rounds_and_passes_a_variants_environment(tmp_path,
+                                                                          monkeypatch):
+    """The finest rung's member runs once however many rounds the others get
+    (`speed26.MAX_ROUNDS`), its row is set against its own frozen run (case "member", not
+    "paper"), and the passive-wait variant's runs get its environment
+    (`speed26.VARIANT_ENV`)."""
+    calls = []
+
+    def fake(spec, tree, out, timeout=3600):
+        calls.append((spec, tree))
+        return _run(10.0 if spec["case"] == "member" else 2.0, 1.0)
+
+    monkeypatch.setattr(speed26, "run_spec", fake)
+    keys = ["member frozen", "member today", "paper 2 threads passive", "paper today"]
+    data = speed26.measure(tmp_path, repeats=3, clicks=False, log=lambda m: None, only=keys)
+    n = {k: len(data["runs"][k]) for k in keys}
+    assert n == {"member frozen": 1, "member today": 1, "paper 2 threads passive": 3,
+                 "paper today": 3}
+    envs = [s.get("env") for s, _ in calls]
+    assert envs.count({"OMP_WAIT_POLICY": "PASSIVE"}) == 3 and envs.count(None) == 5
+    member = [s for s, _ in calls if s["case"] == "member"]
+    assert all(s["l0"] == 0.00625 and s["params"] == {"adaptive_dt": True} for s in member)
+    sec = speed26.rows(data)
+    row = next(r for r in sec["steps"] if r["variant"] == "member today")
+    assert row["speedup_wall"] == pytest.approx(1.0)        # its own frozen run, not paper's
+
+
+def test_a_variants_environment_reaches_its_interpreter(tmp_path):
+    """`speed26.run_spec` puts the spec's ``env`` into the run's process environment: a
+    threaded run says the wait policy its threads started with (`speed_run` records it);
+    without one it is the engine's short spin, unless this process chose a policy."""
+    import os
+    spec = dict(case="class", l0=0.08, t_end=0.01, params={},
+                backend=dict(threads=2, guard=False))
+    rec = speed26.run_spec(dict(spec, env={"OMP_WAIT_POLICY": "PASSIVE"}), "today", tmp_path)
+    assert rec["status"] == "ok" and rec["wait_policy"] == "PASSIVE", rec
+    rec = speed26.run_spec(spec, "today", tmp_path)
+    from mps.fast.threaded import SPIN_COUNT
+    want = (os.environ["OMP_WAIT_POLICY"] if "OMP_WAIT_POLICY" in os.environ
+            else f"spin {os.environ.get('GOMP_SPINCOUNT', SPIN_COUNT)}")
+    assert rec["wait_policy"] == want, rec
