@@ -124,7 +124,8 @@ def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy
             if best is None:           # no sweep in this run: the committed sweep's
                 from benchmarks.peers import adopted_courant
                 best = adopted_courant()
-            extra["peers"] = run_peers(out, courant=best, install=install_peer, log=log)
+            extra["peers"] = run_peers(out, courant=best, install=install_peer, log=log,
+                                       repeats=PEER_REPEATS)
         if hog:
             from benchmarks.hog import hog_rows
             extra["hog"] = hog_rows(threads=max(2, threads), log=log)
@@ -145,6 +146,11 @@ def bench(mode="quick", out="bench-out", threads=None, backends=("numba", "numpy
     if command:
         report["command"] = command
     return render(report, out)
+
+
+#: rounds of ``--peers`` (this engine and the peer interleaved; each row takes each side's
+#: fastest run): one run each moved the ratio by 10-20 % between sessions on this VM
+PEER_REPEATS = 3
 
 
 def main(args):

@@ -41,6 +41,8 @@ FROZEN_COMMIT = "ead98e7"
 START_COMMIT = "4311317"
 #: issue 26's targets: paper scene ms per step on one core, the K = 4 class click's wall
 TARGET_MS, TARGET_CLICK_S = 1.6, 10.0
+#: issue 26's threads target: the paper scene at l0 = 0.02 m on 2 threads, x the serial step
+TARGET_THREADS = 1.6
 T_END = 3.0
 #: (key, case, tree, l0, Params changes, NumbaBackend keywords, why)
 VARIANTS = [
@@ -210,6 +212,15 @@ def rows(data):
         if key == "paper today":
             row["target_ms"] = TARGET_MS
             row["meets"] = bool(bst["ms_per_step"] <= TARGET_MS)
+        serial = best(runs.get("paper today", []))
+        if key == "paper 2 threads" and serial is not None:
+            # wall time (two cores against one): the best runs, and each round's pair
+            row["x_serial"] = serial["ms_per_step"] / bst["ms_per_step"]
+            mine = {r.get("round"): r for r in runs[key] if r.get("status") == "ok"}
+            row["x_serial_rounds"] = [
+                r["ms_per_step"] / mine[r["round"]]["ms_per_step"]
+                for r in runs["paper today"]
+                if r.get("status") == "ok" and r.get("round") in mine]
         steps.append(row)
     clicks = []
     for key, tree, p in CLICKS:
@@ -250,6 +261,16 @@ def targets(sec):
     if paper is not None:
         out.append(("paper scene l0 = 0.02 m, CPU ms per step", paper["cpu_ms_per_step"],
                     TARGET_MS, paper["cpu_ms_per_step"] / TARGET_MS))
+    thr = next((r for r in sec["steps"] if r["variant"] == "paper 2 threads"
+                and r.get("x_serial")), None)
+    if thr is not None:
+        rounds = thr.get("x_serial_rounds") or []
+        what = "2 threads on the paper scene l0 = 0.02 m, x the serial step (wall, best runs"
+        if rounds:
+            what += (f"; each round's pair: median {float(np.median(rounds)):.2f}x, "
+                     f"{min(rounds):.2f}-{max(rounds):.2f}x")
+        out.append((what + ")", thr["x_serial"], TARGET_THREADS,
+                    TARGET_THREADS / thr["x_serial"]))
     click = next((c for c in sec["clicks"] if c["variant"] == "click today"), None)
     if click is not None:
         out.append(("K = 4 class click at l0 = 0.02 m, wall s", click["wall_s"],

@@ -34,3 +34,20 @@ def test_a_met_target_says_met():
 
 def test_no_rows_no_targets():
     assert speed26.targets(dict(steps=[], clicks=[])) == []
+
+
+def test_the_threads_target_is_the_ratio_to_the_serial_runs():
+    """2 threads against the serial paper runs: the best runs' ratio against 1.6, and each
+    round's pair (the same round's serial run over the threaded one) beside it."""
+    run = lambda r, ms: dict(status="ok", ms_per_step=ms, cpu_ms_per_step=ms, cg_per_step=10.0,
+                             n_particles=3721, steps=3000, round=r, load_1min=[1.0, 1.0])
+    data = dict(runs={"paper today": [run(0, 4.0), run(1, 5.0)],
+                      "paper 2 threads": [run(0, 3.2), run(1, 2.5)]})
+    sec = speed26.rows(data)
+    thr = next(r for r in sec["steps"] if r["variant"] == "paper 2 threads")
+    assert thr["x_serial"] == pytest.approx(4.0 / 2.5)
+    assert thr["x_serial_rounds"] == pytest.approx([4.0 / 3.2, 5.0 / 2.5])
+    (t,) = [t for t in speed26.targets(dict(sec, clicks=[])) if t[0].startswith("2 threads")]
+    assert t[1] == pytest.approx(1.6) and t[3] == pytest.approx(1.0)
+    md = speed26.table(dict(sec, clicks=[]))
+    assert "2 threads on the paper scene" in md and "median 1.62x, 1.25-2.00x" in md
