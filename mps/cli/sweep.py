@@ -99,7 +99,9 @@ def ensemble_summary(args, run):
             out = run_ensemble(run, workers=args.workers, scheduler=scheduler_of(args),
                                fn=functools.partial(interruptible_member,
                                                     flag_path=flag.path,
-                                                    event=flag.event if dask else None),
+                                                    event=flag.event if dask else None,
+                                                    max_steps=getattr(args, "max_steps",
+                                                                      None)),
                                stopped=flag.is_set, stop_event=flag.event, on_result=said)
         finally:
             if stop is not None:

@@ -45,3 +45,24 @@ def test_weir_ensemble_bad_input(tmp_path, capsys, extra, words):
     for w in words:
         assert w in err
     assert not out.exists()
+
+
+def test_max_steps_reaches_the_members_budget(tmp_path):
+    """``--max-steps`` caps every run of the command, the ensemble's members too: with a
+    largest step of 20 ms the surge's Courant limit (0.2 l0 / |u|) takes the adaptive step
+    under it, so 25 steps do not reach 0.4 s; the command's run and both members stop at
+    the budget, each saying so (before, the members ran on under the 1,000,000 cap and
+    counted as finished)."""
+    import subprocess
+    import sys
+    out = tmp_path / "o"
+    p = subprocess.run([sys.executable, "-m", "mps", "weir", "--l0", "0.08", "--x-end", "7",
+                        "--idle-walls", "--adaptive-dt", "--dt", "0.02", "--t-end", "0.4",
+                        "--max-steps", "25", "--ensemble", "2", "--workers", "1", "--quiet",
+                        "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 3, p.stderr                     # the command's run: the budget
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "step-budget" and s["steps"] == 25
+    e = s["ensemble"]
+    assert e["finished"] == 0 and [m["status"] for m in e["members"]] == ["step-budget"] * 2
+    assert all("max_steps=25" in f["message"] for f in e["failed"])
