@@ -74,8 +74,11 @@ class Resolution:
 RESOLUTIONS = {
     "class": Resolution("class", "class scene (l0 = 0.04 m)", "class", class_spec,
                         0.85e-6),
-    "fine": Resolution("fine", "finer (l0 = 0.03 m, class switches)", "l0 0.03",
-                       functools.partial(class_spec, l0=0.03), 1.1e-6),
+    # 0.025 m, a rung of the convergence ladder: it divides the weir (0.2 m) and the
+    # block (0.4, 0.5, 1.5 m), so the scene is the paper's geometry; 0.03 m built a weir
+    # of 0.21 m and a block 3 % too large
+    "fine": Resolution("fine", "finer (l0 = 0.025 m, class switches)", "l0 0.025",
+                       functools.partial(class_spec, l0=0.025), 1.1e-6),
     "paper": Resolution("paper", "paper (l0 = 0.02 m, whole channel)", "paper",
                         functools.partial(weir_spec, l0=0.02), 1.1e-6),
 }

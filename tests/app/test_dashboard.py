@@ -47,7 +47,11 @@ def test_spec_rejects_bad_input_naming_the_parameter():
 
 def test_resolutions_are_the_ones_the_issue_names():
     assert RunSpec().scene().l0 == pytest.approx(0.04)
-    assert RunSpec(resolution="fine").scene().l0 == pytest.approx(0.03)
+    fine = RunSpec(resolution="fine").scene()
+    assert fine.l0 == pytest.approx(0.025)
+    # a ladder rung: the lattice builds the paper's weir and block exactly
+    assert fine.info["weir_height_effective"] == pytest.approx(0.2, abs=1e-12)
+    assert fine.info["geometry"]["block_area_built"] == pytest.approx(0.5, abs=1e-12)
     paper = RunSpec(resolution="paper").scene()
     assert paper.l0 == pytest.approx(0.02)
     assert paper.info["x_end"] == pytest.approx(10.0)     # the paper's whole channel
