@@ -81,9 +81,8 @@ def one_run(spec):
                    peak_q_in=e["peak_q_in"])
     if kw.get("threads", 1) > 1:
         # the OpenMP wait policy the threads ran with (read once, when they started)
-        rec["wait_policy"] = (os.environ.get("OMP_WAIT_POLICY")
-                              or (f"spin {os.environ['GOMP_SPINCOUNT']}"
-                                  if "GOMP_SPINCOUNT" in os.environ else "(libgomp default)"))
+        from benchmarks.hog import wait_policy     # (threaded runs are today's tree)
+        rec["wait_policy"] = wait_policy(os.environ)
     guard = getattr(timed.inner, "guard", None)
     if guard is not None:
         rec["guard"] = guard.report().get("summary")
